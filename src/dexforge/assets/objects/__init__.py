@@ -1,0 +1,21 @@
+"""Object registry. Modules in this package register their objects on import."""
+
+from __future__ import annotations
+
+from dexforge.assets.objects.base import Activation, BuildRequest, JointInfo, ObjectAsset, ObjectInfo
+from dexforge.registry import Registry
+
+OBJECTS: Registry[ObjectAsset] = Registry("object")
+
+
+def get_object(object_id: str) -> ObjectAsset:
+    return OBJECTS.get(object_id)
+
+
+def _load_builtin() -> None:
+    from dexforge.assets.objects import catalog  # noqa: F401
+
+
+_load_builtin()
+
+__all__ = ["OBJECTS", "Activation", "BuildRequest", "JointInfo", "ObjectAsset", "ObjectInfo", "get_object"]
