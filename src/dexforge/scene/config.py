@@ -210,9 +210,9 @@ class CameraConfig(_Model):
 
 
 DEFAULT_CAMERAS: dict[str, CameraConfig] = {
-    "left_overhead": CameraConfig(name="left_overhead", pos=(0.75, 0.85, 0.75), lookat=(0.0, 0.0, 0.05)),
-    "right_overhead": CameraConfig(name="right_overhead", pos=(0.75, -0.85, 0.75), lookat=(0.0, 0.0, 0.05)),
-    "top_down": CameraConfig(name="top_down", pos=(0.0, 0.0, 1.6), lookat=(0.0, 0.0, 0.0)),
+    "left_overhead": CameraConfig(name="left_overhead", pos=(0.55, 0.7, 0.65), lookat=(-0.1, 0.0, 0.05)),
+    "right_overhead": CameraConfig(name="right_overhead", pos=(0.55, -0.7, 0.65), lookat=(-0.1, 0.0, 0.05)),
+    "top_down": CameraConfig(name="top_down", pos=(-0.05, 0.0, 1.5), lookat=(-0.05, 0.0, 0.0)),
 }
 
 
