@@ -60,6 +60,9 @@ class RobotInfo:
     source: str = ""
     """Where the model comes from (package, paper, authored here)."""
     license: str = ""
+    coupled_joints: dict[str, str] = field(default_factory=dict)
+    """Passive joint -> actuated joint it follows (e.g. the Shadow hand's distal joint ``FFJ0`` coupled to
+    ``FFJ1`` by a tendon constraint). Passive joints are in no joint group and have no actuator."""
 
 
 @dataclass(frozen=True)

@@ -1,1 +1,3 @@
 """Imports every module that registers robots. Add new modules here."""
+
+from dexforge.assets.robots import shadow  # noqa: F401
