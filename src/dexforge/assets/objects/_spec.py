@@ -28,6 +28,7 @@ def new_spec(model_name: str) -> tuple[mujoco.MjSpec, mujoco.MjsBody]:
     """A fresh spec with the single ``root`` body every object builder must return."""
     spec = mujoco.MjSpec()
     spec.modelname = model_name
+    spec.compiler.degree = False  # joint ranges in rad; every element keeps its own spec's compiler on attach
     root = spec.worldbody.add_body(name="root")
     return spec, root
 
