@@ -1,0 +1,550 @@
+"""``BatchSim``: N worlds of one scene stepped in MuJoCo's C thread pool (``mujoco.batch.Batch``).
+
+The worlds' state lives in one [N, nstate] array owned by the batch; a control step writes joint targets
+into its ctrl columns and advances every world ``frame_skip`` physics steps in C threads, after which the
+position/velocity stage is recomputed at the new state (so site and body poses are current, at no extra
+cost in a persistent batch). State is read back by vectorised gathers; no Python loop touches a world on
+the hot path. Results are bit-identical for a given seed and any thread count.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from dexforge.assets.robots.base import CONTACT_GROUPS
+from dexforge.errors import ConfigError
+from dexforge.scene.config import RandomizationConfig
+from dexforge.sim import _math
+from dexforge.sim.control import ControlSpec, action_to_targets, free_joints
+from dexforge.sim.instrument import instrument
+from dexforge.sim.layout import (
+    ObjectLayout,
+    SimLayout,
+    adroit_door_layout,
+    adroit_door_path,
+    layout_from_built,
+)
+from dexforge.sim.randomize import Randomizer
+
+_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
+_NONE = int(mujoco.mjtStage.mjSTAGE_NONE)
+_ACC = int(mujoco.mjtStage.mjSTAGE_ACC)
+
+FREEZE_ARMATURE = 10.0
+"""Armature (kg m^2 or kg) added to frozen joints' DoFs while frozen."""
+
+
+def default_threads() -> int:
+    """Worker threads: ``DEXFORGE_SIM_THREADS`` if set, else the number of CPUs."""
+    env = os.environ.get("DEXFORGE_SIM_THREADS")
+    return int(env) if env else (os.cpu_count() or 1)
+
+
+class BatchSim:
+    """N parallel worlds of one scene. Arrays are ``[num_envs, ...]`` numpy; see ``docs/env_api.md``.
+
+    Build with :meth:`from_scene` (a scene config, YAML path or built scene) or :meth:`from_spec`.
+    """
+
+    def __init__(
+        self,
+        spec: mujoco.MjSpec,
+        model: mujoco.MjModel,
+        layout: SimLayout,
+        num_envs: int,
+        *,
+        frame_skip: int,
+        seed: int = 0,
+        nthread: int | None = None,
+        control: ControlSpec | None = None,
+        randomization: RandomizationConfig | None = None,
+        scene: Any = None,
+    ):
+        if num_envs < 1:
+            raise ConfigError("must be >= 1", "num_envs")
+        if frame_skip < 1:
+            raise ConfigError("must be >= 1", "frame_skip")
+        self.layout = layout
+        self.scene = scene
+        """The :class:`~dexforge.scene.builder.BuiltScene` this batch was built from, or None."""
+        self.num_envs = int(num_envs)
+        self.frame_skip = int(frame_skip)
+        self.model, self.sensors = instrument(spec, model, layout)
+        self.nthread = int(nthread if nthread is not None else default_threads())
+        self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=self.nthread, persistent=True)
+        b = self.batch
+        # state views (writes are the worlds' state at their next call)
+        self._qpos = b.bind("qpos")  # [N, nq]
+        self._qvel = b.bind("qvel")  # [N, nv]
+        self._ctrl = b.bind("ctrl")  # [N, nu]
+        self._time = b.bind("time")  # [N]
+        self._eq_active = b.bind("eq_active") if self.model.neq else None  # [N, neq]
+        # outputs, refreshed by every call
+        self._site_xpos = b.bind("site_xpos")  # [N, nsite, 3]
+        self._site_xmat = b.bind("site_xmat")  # [N, nsite, 9]
+        self._xpos = b.bind("xpos")  # [N, nbody, 3]
+        self._xquat = b.bind("xquat")  # [N, nbody, 4]
+        self._sensordata = b.bind("sensordata")  # [N, nsensordata]
+        self._eq_data = b.expand("eq_data") if len(self.sensors.eq_ids) else None  # [N, neq, 11]
+        self._armature = b.expand("dof_armature") if len(self.sensors.eq_ids) else None  # [N, nv]
+
+        self._act = layout.actuator_ids
+        self._act_slice = _as_slice(self._act)
+        self._qadr_slice = _as_slice(layout.qpos_adr)
+        self._dadr_slice = _as_slice(layout.dof_adr)
+        lo = self.model.actuator_ctrlrange[self._act, 0]
+        hi = self.model.actuator_ctrlrange[self._act, 1]
+        limited = self.model.actuator_ctrllimited[self._act].astype(bool)
+        self._ctrl_lo = np.where(limited, lo, -np.inf)
+        self._ctrl_hi = np.where(limited, hi, np.inf)
+        self.targets = np.zeros((self.num_envs, layout.num_joints))  # [N, J] joint position targets
+        self.control = control or ControlSpec()
+        self._free = free_joints(layout, self.control.mode)
+        self._frozen = np.zeros(layout.num_joints, dtype=bool)
+        self.randomization = randomization or RandomizationConfig()
+        self._randomizer = Randomizer(b, self.model, layout, self.randomization)
+        self._seed = int(seed)
+        self._rngs = _world_rngs(self._seed, self.num_envs)
+        self.episode_step = np.zeros(self.num_envs, dtype=np.int64)  # [N] control steps since reset
+        self._ik = None
+        self._cache: dict[str, np.ndarray] = {}
+        self._torch = None
+        self.reset()
+        self.set_control_mode(self.control.mode)
+
+    # ------------------------------------------------------------------------------------ construction
+
+    @classmethod
+    def from_scene(cls, scene, num_envs: int, **kwargs) -> BatchSim:
+        """From a :class:`SceneConfig`, a scene YAML path, or a built scene; rates and randomization from it."""
+        from dexforge.scene.builder import BuiltScene, build_scene
+        from dexforge.scene.config import SceneConfig
+
+        if isinstance(scene, str | os.PathLike):
+            from dexforge.scene.io import load_scene
+
+            scene = load_scene(scene)
+        built = scene if isinstance(scene, BuiltScene) else build_scene(scene)
+        if not isinstance(built.config, SceneConfig):  # pragma: no cover - builder invariant
+            raise ConfigError("built scene has no SceneConfig")
+        kwargs.setdefault("frame_skip", built.frame_skip)
+        kwargs.setdefault("randomization", built.config.randomization)
+        return cls(built.spec, built.model, layout_from_built(built), num_envs, scene=built, **kwargs)
+
+    @classmethod
+    def adroit_door(cls, num_envs: int, **kwargs) -> BatchSim:
+        """gymnasium-robotics' Adroit door model at its own timestep and frame skip 5 (benchmarks, checks)."""
+        spec = mujoco.MjSpec.from_file(adroit_door_path())
+        model = spec.compile()
+        kwargs.setdefault("frame_skip", 5)
+        return cls(spec, model, adroit_door_layout(model), num_envs, **kwargs)
+
+    # ------------------------------------------------------------------------------------------ control
+
+    @property
+    def free_joint_ids(self) -> np.ndarray:
+        """Indices into the J robot joints that actions drive (the control mode's free joints)."""
+        return self._free
+
+    @property
+    def action_dim(self) -> int:
+        """Size of one world's action: free joints, or 6 + free non-arm joints in ``ee_delta`` mode."""
+        if self.control.action_type == "ee_delta":
+            return 6 + len(self._ee_hand_joints())
+        return len(self._free)
+
+    @property
+    def control_dt(self) -> float:
+        """Seconds per control step (``frame_skip * timestep``)."""
+        return self.frame_skip * float(self.model.opt.timestep)
+
+    def set_control_mode(self, mode: str, action_type: str | None = None) -> None:
+        """Switch control mode: joints outside the mode freeze at their current value in every world."""
+        self._free = free_joints(self.layout, mode)
+        self.control = ControlSpec(
+            mode=mode,
+            action_type=action_type or self.control.action_type,  # type: ignore[arg-type]
+            delta_scale=self.control.delta_scale,
+        )
+        if self.control.action_type == "ee_delta" and len(self.layout.groups.get("arm", [])) == 0:
+            raise ConfigError("ee_delta control needs a robot with an 'arm' joint group", "action_type")
+        frozen = np.ones(self.layout.num_joints, dtype=bool)
+        frozen[self._free] = False
+        self._frozen = frozen
+        self._apply_freeze(np.arange(self.num_envs))
+
+    def _apply_freeze(self, ids: np.ndarray, set_const: bool = True) -> None:
+        """Hold frozen joints of worlds ``ids`` at their current value: position target, an active joint
+        equality at that value, and a large armature (so arm motion cannot swing frozen fingers)."""
+        if self._eq_data is None or len(ids) == 0:
+            return
+        eq = self.sensors.eq_ids
+        q = self._qpos[np.ix_(ids, self.layout.qpos_adr)]  # [n, J]
+        self.targets[np.ix_(ids, np.flatnonzero(self._frozen))] = q[:, self._frozen]
+        self._eq_data[np.ix_(ids, eq, [0])] = q[:, :, None]
+        self._eq_active[np.ix_(ids, eq)] = self._frozen[None, :].astype(float)
+        dofs = self.layout.dof_adr
+        base = self.model.dof_armature[dofs]
+        self._armature[np.ix_(ids, dofs)] = base + FREEZE_ARMATURE * self._frozen
+        if set_const:
+            self.batch.set_const(None if len(ids) == self.num_envs else ids.astype(np.int32))
+        self._write_ctrl()
+
+    def set_joint_targets(self, targets: np.ndarray) -> None:
+        """Absolute joint targets [N, J] (joint units); frozen joints keep theirs; clipped to limits."""
+        t = np.asarray(targets, dtype=float).reshape(self.num_envs, self.layout.num_joints)
+        free = ~self._frozen
+        rng = self.layout.joint_range
+        self.targets[:, free] = np.clip(t[:, free], rng[free, 0], rng[free, 1])
+
+    def apply_action(self, action) -> None:
+        """Map normalised actions [N, action_dim] in [-1, 1] to joint targets (see ``ControlSpec``)."""
+        a = np.asarray(action, dtype=float)
+        if a.shape != (self.num_envs, self.action_dim):
+            raise ValueError(f"action must have shape ({self.num_envs}, {self.action_dim}); got {a.shape}")
+        if self.control.action_type == "ee_delta":
+            self._apply_ee_action(a)
+        else:
+            self.targets = action_to_targets(a, self.targets, self._free, self.layout.joint_range, self.control)
+
+    def _write_ctrl(self) -> None:
+        c = np.clip(self.targets, self._ctrl_lo, self._ctrl_hi)
+        self._ctrl[:, self._act_slice] = c
+
+    def step(self, action=None) -> None:
+        """One control step: optional action, then ``frame_skip`` physics steps in every world."""
+        if action is not None:
+            self.apply_action(action)
+        self._write_ctrl()
+        self.batch.step(nstep=self.frame_skip, stage=_VEL)
+        self.episode_step += 1
+        self._cache.clear()
+
+    # ------------------------------------------------------------------------------------------- reset
+
+    def reset(self, ids=None, seed: int | None = None) -> np.ndarray:
+        """Reset worlds ``ids`` (None = all; indices or a bool mask) to the initial state plus randomization.
+
+        ``seed`` re-seeds the per-world generators of every world first (as gymnasium's ``reset(seed=)``).
+        Returns the reset world indices.
+        """
+        if seed is not None:
+            self._seed = int(seed)
+            self._rngs = _world_rngs(self._seed, self.num_envs)
+        ids = _normalize_ids(ids, self.num_envs)
+        if len(ids) == 0:
+            return ids
+        lay = self.layout
+        b = self.batch
+        sel = None if len(ids) == self.num_envs else ids.astype(np.int32)
+        key = lay.init_key if lay.init_key >= 0 else -1
+        b.reset(sel, keyframe=key, stage=_NONE)
+        qpos = np.broadcast_to(lay.init_qpos, (len(ids), self.model.nq)).copy()  # [n, nq]
+        changed = self._randomizer.apply(ids, self._rngs, qpos)
+        self._qpos[ids] = qpos
+        self._qvel[ids] = 0.0
+        self.targets[ids] = np.clip(qpos[:, lay.qpos_adr], lay.joint_range[:, 0], lay.joint_range[:, 1])
+        ctrl = np.broadcast_to(lay.init_ctrl, (len(ids), self.model.nu)).copy()
+        ctrl[:, self._act] = np.clip(self.targets[ids], self._ctrl_lo, self._ctrl_hi)
+        self._ctrl[ids] = ctrl
+        if self._eq_active is not None:
+            self._eq_active[ids] = 0.0
+        if self._eq_data is not None and self._frozen.any():
+            self._apply_freeze(ids, set_const=False)
+            changed = True
+        if changed:
+            b.set_const(sel)
+        b.forward(sel, stage=_ACC)
+        self.episode_step[ids] = 0
+        self._cache.clear()
+        return ids
+
+    # ------------------------------------------------------------------------------- raw state (copies)
+
+    def get_state(self) -> np.ndarray:
+        """Copy of every world's full integration state [N, nstate] (mjSTATE_INTEGRATION)."""
+        return self.batch.state.copy()
+
+    def set_state(self, state: np.ndarray, ids=None) -> None:
+        """Restore states [n, nstate] from :meth:`get_state` into worlds ``ids`` and recompute derived data."""
+        ids = _normalize_ids(ids, self.num_envs)
+        self.batch.state[ids] = state
+        self.targets[ids] = self._ctrl[np.ix_(ids, self._act)]
+        self.batch.forward(None if len(ids) == self.num_envs else ids, stage=_ACC)
+        self._cache.clear()
+
+    # --------------------------------------------------------------------------------------- state API
+
+    def _cached(self, key: str, fn):
+        v = self._cache.get(key)
+        if v is None:
+            v = fn()
+            self._cache[key] = v
+        return v
+
+    @property
+    def time(self) -> np.ndarray:
+        """Simulated time of each world since its reset (s). [N]"""
+        return self._time.copy()
+
+    @property
+    def dt(self) -> float:
+        """Control period (s)."""
+        return self.control_dt
+
+    @property
+    def robot_qpos(self) -> np.ndarray:
+        """Robot joint positions (rad or m), robot joint order. [N, J]"""
+        return self._cached("robot_qpos", lambda: self._qpos[:, self._qadr_slice].copy())
+
+    @property
+    def robot_qvel(self) -> np.ndarray:
+        """Robot joint velocities (rad/s or m/s). [N, J]"""
+        return self._cached("robot_qvel", lambda: self._qvel[:, self._dadr_slice].copy())
+
+    @property
+    def robot_qpos_target(self) -> np.ndarray:
+        """Current joint position targets. [N, J]"""
+        return self.targets.copy()
+
+    @property
+    def robot_joint_limits(self) -> np.ndarray:
+        """Robot joint limits [J, 2]."""
+        return self.layout.joint_range.copy()
+
+    def _site_pose(self, ids, key: str) -> np.ndarray:
+        def fn():
+            p = self._site_xpos[:, ids]  # [N, S, 3]
+            q = _math.mat_to_quat(self._site_xmat[:, ids])  # [N, S, 4]
+            return np.concatenate([p, q], axis=-1)
+
+        return self._cached(key, fn)
+
+    @property
+    def fingertip_pose(self) -> np.ndarray:
+        """Fingertip site poses (pos m, quat [w,x,y,z]) in the world frame, order ``fingers``. [N, F, 7]"""
+        return self._site_pose(self.layout.fingertip_site_ids, "tips")
+
+    @property
+    def fingertip_pos(self) -> np.ndarray:
+        """Fingertip positions, world frame (m). [N, F, 3]"""
+        return self._cached("tip_pos", lambda: self._site_xpos[:, self.layout.fingertip_site_ids])
+
+    @property
+    def fingers(self) -> tuple[str, ...]:
+        """Finger names of the fingertip axis F."""
+        return self.layout.fingers
+
+    @property
+    def palm_pose(self) -> np.ndarray:
+        """Palm site pose (z axis points out of the palm). [N, 7]"""
+        return self._site_pose(np.array([self.layout.palm_site_id]), "palm")[:, 0]
+
+    @property
+    def palm_pos(self) -> np.ndarray:
+        """Palm centre, world frame (m). [N, 3]"""
+        return self.palm_pose[:, :3]
+
+    @property
+    def palm_quat(self) -> np.ndarray:
+        """Palm orientation [w, x, y, z]. [N, 4]"""
+        return self.palm_pose[:, 3:]
+
+    @property
+    def ee_pose(self) -> np.ndarray:
+        """End-effector site pose driven by ``ee_delta`` control. [N, 7]"""
+        return self._site_pose(np.array([self.layout.ee_site_id]), "ee")[:, 0]
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return tuple(self.layout.objects)
+
+    def _obj(self, name: str) -> ObjectLayout:
+        try:
+            return self.layout.objects[name]
+        except KeyError:
+            raise ConfigError(
+                f"no object '{name}' in the scene (objects: {', '.join(self.layout.objects) or 'none'})"
+            ) from None
+
+    def object_pose(self, name: str) -> np.ndarray:
+        """Object origin pose (pos m, quat [w,x,y,z]), world frame. [N, 7]"""
+        o = self._obj(name)
+        return self._cached(
+            f"pose/{name}", lambda: np.concatenate([self._xpos[:, o.body_id], self._xquat[:, o.body_id]], -1)
+        )
+
+    def object_pos(self, name: str) -> np.ndarray:
+        """Object origin position (m). [N, 3]"""
+        return self.object_pose(name)[:, :3]
+
+    def object_quat(self, name: str) -> np.ndarray:
+        """Object orientation [w, x, y, z]. [N, 4]"""
+        return self.object_pose(name)[:, 3:]
+
+    def object_linvel(self, name: str) -> np.ndarray:
+        """Linear velocity of the object origin, world frame (m/s); zeros for fixed objects. [N, 3]"""
+        o = self._obj(name)
+        if o.free_dof_adr is None:
+            return np.zeros((self.num_envs, 3))
+        a = o.free_dof_adr
+        return self._qvel[:, a : a + 3].copy()
+
+    def object_angvel(self, name: str) -> np.ndarray:
+        """Angular velocity, world frame (rad/s); zeros for fixed objects. [N, 3]"""
+        o = self._obj(name)
+        if o.free_dof_adr is None:
+            return np.zeros((self.num_envs, 3))
+        a = o.free_dof_adr
+        return _math.rotate(self._xquat[:, o.body_id], self._qvel[:, a + 3 : a + 6])
+
+    def _joint(self, name: str, joint: str):
+        o = self._obj(name)
+        try:
+            return o.joints[joint]
+        except KeyError:
+            raise ConfigError(
+                f"object '{name}' has no joint '{joint}' (joints: {', '.join(o.joints) or 'none'})"
+            ) from None
+
+    def joint_names(self, name: str) -> tuple[str, ...]:
+        """Internal (articulated/functional) joints of an object."""
+        return tuple(self._obj(name).joints)
+
+    def joint_qpos(self, name: str, joint: str) -> np.ndarray:
+        """Articulated joint position of an object (rad or m). [N]"""
+        return self._qpos[:, self._joint(name, joint).qpos_adr].copy()
+
+    def joint_qvel(self, name: str, joint: str) -> np.ndarray:
+        """Articulated joint velocity (rad/s or m/s). [N]"""
+        return self._qvel[:, self._joint(name, joint).dof_adr].copy()
+
+    def joint_limits(self, name: str, joint: str) -> np.ndarray:
+        """Articulated joint limits [2] (low, high)."""
+        return np.asarray(self._joint(name, joint).range, dtype=float).copy()
+
+    def handle_pos(self, name: str, joint: str | None = None) -> np.ndarray:
+        """World position of the handle link of ``joint`` (default: the first joint with a handle). [N, 3]"""
+        o = self._obj(name)
+        js = [o.joints[joint]] if joint is not None else [j for j in o.joints.values() if j.handle_body_id is not None]
+        if joint is not None:
+            self._joint(name, joint)
+        if not js or js[0].handle_body_id is None:
+            raise ConfigError(f"object '{name}' has no handle link" + (f" for joint '{joint}'" if joint else ""))
+        return self._xpos[:, js[0].handle_body_id].copy()
+
+    def site_pos(self, name: str, key: str) -> np.ndarray:
+        """World position of a functional site (``activation``, ``effector``...) of an object. [N, 3]"""
+        o = self._obj(name)
+        if key not in o.site_ids:
+            raise ConfigError(f"object '{name}' has no site '{key}' (sites: {', '.join(o.site_ids) or 'none'})")
+        return self._site_xpos[:, o.site_ids[key]].copy()
+
+    def contact_force_vectors(self, name: str) -> np.ndarray:
+        """Net contact force of each finger group on object ``name``, world frame (N). [N, 6, 3]"""
+        o = self.sensors.object_names.index(self._obj(name).name)
+
+        def fn():
+            adr = self.sensors.force_adr[o]  # [K]
+            f = self._sensordata[:, adr[:, None] + np.arange(3)]  # [N, K, 3]
+            out = np.zeros((self.num_envs, len(CONTACT_GROUPS), 3))
+            np.add.at(out, (slice(None), self.sensors.force_group), f)
+            return out
+
+        return self._cached(f"cf/{name}", fn)
+
+    def contact_forces(self, name: str) -> np.ndarray:
+        """Contact force magnitude per finger group (th, ff, mf, rf, lf, palm) with object ``name`` (N). [N, 6]"""
+        return np.linalg.norm(self.contact_force_vectors(name), axis=-1)
+
+    def penetration(self, name: str | None = None) -> np.ndarray:
+        """Deepest robot-object interpenetration (m, >= 0); ``name=None``: over every object. [N]"""
+        if name is None:
+            if not self.layout.objects:
+                return np.zeros(self.num_envs)
+            return np.max(np.stack([self.penetration(n) for n in self.layout.objects], -1), -1)
+        o = self.sensors.object_names.index(self._obj(name).name)
+        return np.maximum(-self._sensordata[:, self.sensors.dist_adr[o]], 0.0)
+
+    def activated(self, name: str) -> np.ndarray:
+        """Functional object's activation state (trigger pulled, button pressed...). bool[N]"""
+        o = self._obj(name)
+        if o.activation is None:
+            raise ConfigError(f"object '{name}' is not a functional object with an activation joint")
+        adr, thr, rest = o.activation
+        return np.abs(self._qpos[:, adr] - rest) >= thr
+
+    # ------------------------------------------------------------------------------------------- torch
+
+    @property
+    def torch(self):
+        """The same state API returning zero-copy ``torch`` tensors (``sim.torch.fingertip_pos``)."""
+        if self._torch is None:
+            from dexforge.sim.torch_view import TorchView
+
+            self._torch = TorchView(self)
+        return self._torch
+
+    # --------------------------------------------------------------------------------------------- IK
+
+    def _ee_hand_joints(self) -> np.ndarray:
+        arm = set(self.layout.groups.get("arm", np.zeros(0, np.int64)).tolist())
+        return np.asarray([j for j in self._free if j not in arm], dtype=np.int64)
+
+    def _apply_ee_action(self, a: np.ndarray) -> None:
+        from dexforge.control.ik import DeltaPoseIK
+
+        if self._ik is None:
+            self._ik = DeltaPoseIK(self.model, self.layout)
+        arm = self.layout.groups["arm"]
+        hand = self._ee_hand_joints()
+        pose = self.ee_pose
+        sol = self._ik.solve_delta(self._qpos.copy(), pose, a[:, :3] * self._ik.pos_scale, a[:, 3:6] * self._ik.rot_scale)
+        rng = self.layout.joint_range
+        free_arm = np.asarray([j for j in arm if not self._frozen[j]], dtype=np.int64)
+        pos_in_arm = np.searchsorted(arm, free_arm)
+        self.targets[:, free_arm] = np.clip(sol[:, pos_in_arm], rng[free_arm, 0], rng[free_arm, 1])
+        if len(hand):
+            t = self.targets[:, hand] + np.clip(a[:, 6:], -1, 1) * self.control.delta_scale
+            self.targets[:, hand] = np.clip(t, rng[hand, 0], rng[hand, 1])
+
+    # ------------------------------------------------------------------------------------------ helpers
+
+    def world_data(self, i: int) -> mujoco.MjData:
+        """A standalone MjData of world ``i`` (forward done), e.g. to render it; not a view."""
+        d = self.batch.get_data(i)
+        mujoco.mj_forward(self.batch.get_model(i), d)
+        return d
+
+    def close(self) -> None:
+        self._cache.clear()
+
+
+def _as_slice(ix: np.ndarray):
+    ix = np.asarray(ix)
+    if len(ix) and np.array_equal(ix, np.arange(ix[0], ix[0] + len(ix))):
+        return slice(int(ix[0]), int(ix[0]) + len(ix))
+    return ix
+
+
+def _world_rngs(seed: int, n: int) -> list[np.random.Generator]:
+    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
+
+
+def _normalize_ids(ids, n: int) -> np.ndarray:
+    if ids is None:
+        return np.arange(n, dtype=np.int64)
+    a = np.asarray(ids)
+    if a.dtype == bool:
+        if a.shape != (n,):
+            raise ValueError(f"a boolean world mask must have shape ({n},)")
+        return np.flatnonzero(a).astype(np.int64)
+    a = np.unique(a.astype(np.int64).ravel())
+    if len(a) and (a[0] < 0 or a[-1] >= n):
+        raise ValueError(f"world ids must be in [0, {n})")
+    return a
