@@ -1,3 +1,3 @@
 """Imports every module that registers robots. Add new modules here."""
 
-from dexforge.assets.robots import adroit, franka, leap, shadow  # noqa: F401
+from dexforge.assets.robots import adroit, franka, leap, shadow, ur10e  # noqa: F401
