@@ -13,10 +13,12 @@ from dexforge.control.motion_planning import (
     IKConfig,
     PlannerConfig,
     PlanningError,
+    execute_plan,
     execute_plan_mujoco,
     palm_pose,
     plan_stage,
     plan_to_pose,
+    plan_worlds,
     solve_ik,
     time_parameterize,
     try_plan_stage,
@@ -202,3 +204,22 @@ def test_time_parameterize_endpoints_and_speed():
     assert steps.max() <= 1.0 + 1e-6 and steps.max() > 0.8
     assert steps[0] < 0.05 and steps[-1] < 0.05  # eases in and out
     assert len(pos) == int(np.ceil(1.875 * 2.0 / 1.0 / 0.05))
+
+
+def test_plan_and_execute_on_batched_sim():
+    from dexforge.sim import BatchSim
+
+    built = _wall_scene()
+    sim = BatchSim.from_scene(built, num_envs=2, nthread=1)
+    sim.set_control_mode("hand")
+    target = {"object": "apple", "offset": [0, 0, 0.12], "approach": "top"}
+    records = plan_worlds(sim, target, env_ids=[1])
+    assert len(records) == 1 and records[0].success, records[0].message
+    q0 = sim.robot_qpos.copy()
+    out = execute_plan(sim, records[0].plan, env_ids=[1])
+    assert out["pos_error"].shape == (1,) and out["pos_error"][0] < 0.02, out
+    assert sim.control.mode == "hand"  # restored
+    arm = built.robot.group_index["arm"]
+    np.testing.assert_allclose(sim.robot_qpos[0, arm], q0[0, arm], atol=2e-3)  # world 0 held still
+    hand = built.robot.group_index["hand"]
+    np.testing.assert_allclose(sim.robot_qpos[1, hand], q0[1, hand], atol=2e-3)  # hand held in world 1

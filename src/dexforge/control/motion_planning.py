@@ -501,3 +501,60 @@ def execute_plan_mujoco(built, data: mujoco.MjData, plan: MotionPlan, *, settle_
         joint_error=float(np.max(np.abs(data.qpos[plan.qpos_adr] - plan.goal))),
         control_steps=steps,
     )
+
+
+# ---------------------------------------------------------------------------------------- batched sim
+
+
+def plan_worlds(sim, target: Mapping[str, Any], env_ids=None, **kwargs) -> list[PlanRecord]:
+    """Plan ``target`` separately in each world ``env_ids`` of a :class:`~dexforge.sim.BatchSim`.
+
+    Worlds differ after randomization, so each gets its own plan; failures are records, not exceptions.
+    ``kwargs`` go to :func:`plan_stage` (``config``, ``ik_config``, ``ignore_objects``).
+    """
+    if sim.scene is None:
+        raise PlanningError("motion planning needs a BatchSim built from a scene (BatchSim.from_scene)",
+                            reason="bad_target")
+    ids = range(sim.num_envs) if env_ids is None else [int(i) for i in np.asarray(env_ids).reshape(-1)]
+    return [try_plan_stage(sim.scene, sim.world_data(i), target, **kwargs) for i in ids]
+
+
+def execute_plan(
+    sim, plan: MotionPlan | list[MotionPlan], env_ids=None, *, settle_steps: int = 20
+) -> dict[str, np.ndarray]:
+    """Run plan(s) on worlds ``env_ids`` of a :class:`~dexforge.sim.BatchSim` as arm joint targets.
+
+    ``plan`` is one plan for every listed world or a list with one plan per world. The sim is switched to
+    the ``arm`` control mode while the plans run (hand joints frozen where they are) and switched back to
+    its previous mode afterwards; worlds not listed hold their targets. Shorter plans hold their goal
+    until the longest ends, then all hold for ``settle_steps``. Returns per-world arrays ``[n]``:
+    ``pos_error`` (m), ``rot_error`` (rad), ``joint_error`` (rad) and ``control_steps`` (total stepped).
+    """
+    ids = np.arange(sim.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
+    plans = list(plan) if isinstance(plan, list | tuple) else [plan] * len(ids)
+    if len(plans) != len(ids):
+        raise ValueError(f"got {len(plans)} plans for {len(ids)} worlds")
+    if not plans:
+        return {k: np.zeros(0) for k in ("pos_error", "rot_error", "joint_error", "control_steps")}
+    arm = plans[0].joint_index
+    prev_mode = sim.control.mode
+    if prev_mode != "arm":
+        sim.set_control_mode("arm")
+    horizon = max(len(p.positions) for p in plans) + settle_steps
+    for t in range(horizon):
+        targets = sim.targets.copy()  # [N, J]
+        for w, p in zip(ids, plans, strict=True):
+            targets[w, arm] = p.positions[min(t, len(p.positions) - 1)]
+        sim.set_joint_targets(targets)
+        sim.step()
+    if prev_mode != "arm":
+        sim.set_control_mode(prev_mode)
+    pos = sim.palm_pos[ids]  # [n, 3]
+    quat = sim.palm_quat[ids]  # [n, 4]
+    q = sim.robot_qpos[np.ix_(ids, arm)]  # [n, A]
+    return {
+        "pos_error": np.array([np.linalg.norm(pos[k] - p.target_pos) for k, p in enumerate(plans)]),
+        "rot_error": np.array([float(quat_angle(quat[k], p.target_quat)) for k, p in enumerate(plans)]),
+        "joint_error": np.array([float(np.max(np.abs(q[k] - p.goal))) for k, p in enumerate(plans)]),
+        "control_steps": np.full(len(ids), horizon),
+    }
