@@ -197,3 +197,37 @@ def test_attaches_under_robot_prefix(robot_id):
     assert (attached.nq, attached.nu, attached.nbody) == (alone.nq, alone.nu, alone.nbody - 0)
     for joint in info.joints:
         np.testing.assert_allclose(attached.joint("robot/" + joint).range, alone.joint(joint).range)
+
+
+@pytest.mark.parametrize("robot_id", ROBOT_IDS)
+def test_home_pose_palm_down_fingers_forward(robot_id):
+    """At home (mount at identity) the palm faces down and the fingertips lie ahead (+x) of the palm site."""
+    info = ROBOTS.get(robot_id).info
+    model = _model(robot_id)
+    data, _ = _home(model, robot_id)
+    site = model.site(info.palm_site).id
+    z = data.site_xmat[site].reshape(3, 3)[:, 2]
+    assert z[2] < -0.9, f"palm normal at home is {z}"
+    tips = np.array([data.site_xpos[model.site(s).id] for s in info.fingertip_sites.values()])  # [F, 3]
+    assert data.site_xpos[site][2] > 0.1, "hand starts above the table top (z = 0)"
+    assert np.all(tips[:, 2] > 0.05)
+    if "gripper" not in info.joint_groups:
+        assert tips[1:, 0].mean() > data.site_xpos[site][0] + 0.03, "fingers point along +x"
+
+
+@pytest.mark.parametrize("robot_id", [r for r in ROBOT_IDS if ROBOTS.get(r).info.coupled_joints])
+def test_coupled_joints_follow_their_driver(robot_id):
+    info = ROBOTS.get(robot_id).info
+    model = _model(robot_id)
+    data, ctrl = _home(model, robot_id)
+    for driver in set(info.coupled_joints.values()):
+        k = info.joints.index(driver)
+        lo, hi = model.jnt_range[model.joint(driver).id]
+        data.ctrl[k] = lo + 0.6 * (hi - lo)
+    for _ in range(120):
+        mujoco.mj_step(model, data)
+    for passive, driver in info.coupled_joints.items():
+        qp = data.qpos[model.joint(passive).qposadr[0]]
+        qd = data.qpos[model.joint(driver).qposadr[0]]
+        assert qd > 0.3 * abs(model.jnt_range[model.joint(driver).id]).max()
+        assert abs(qp - qd) < 0.2 * abs(qd), f"{passive}={qp:.3f} does not follow {driver}={qd:.3f}"
