@@ -17,6 +17,7 @@ import numpy as np
 from dexforge.assets.objects import OBJECTS
 from dexforge.assets.objects._spec import (
     G,
+    exclude_internal,
     geom,
     new_spec,
     normalise_mass,
@@ -43,16 +44,17 @@ def recentre(spec: mujoco.MjSpec) -> None:
     lo, hi = spec_bounds(spec, collision_only=True)
     shift = -np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])  # [3]
     root = spec.body("root")
-    for el in [*root.geoms, *root.sites, *root.bodies, *root.frames, *root.cameras, *root.lights]:
+    for el in [*root.geoms, *root.sites, *root.bodies, *root.frames, *root.cameras, *root.lights, *root.joints]:
+        if getattr(el, "frame", None) is not None:
+            continue  # placed relative to a frame that is itself shifted
         el.pos = (np.asarray(el.pos) + shift).tolist()
-    for j in root.joints:
-        j.pos = (np.asarray(j.pos) + shift).tolist()
 
 
 def finish(spec: mujoco.MjSpec, mass: float, scale: float, *, recentre_origin: bool = True) -> mujoco.MjSpec:
     if recentre_origin:
         recentre(spec)
     normalise_mass(spec, mass)
+    exclude_internal(spec)
     return scale_spec(spec, scale)
 
 

@@ -250,3 +250,20 @@ def normalise_mass(spec: mujoco.MjSpec, target: float) -> float:
             b.mass = b.mass * r
             b.inertia = (np.asarray(b.inertia) * r).tolist()
     return r
+
+
+def exclude_internal(spec: mujoco.MjSpec) -> int:
+    """Exclude contacts between every pair of bodies inside the object (its parts never collide).
+
+    MuJoCo filters parent-child contacts only while the parent is not welded to the world, so a fixed
+    cabinet's door would otherwise rub on its carcass. Returns the number of pairs added.
+    """
+    root = spec.body("root")
+    bodies = [root, *root.find_all(mujoco.mjtObj.mjOBJ_BODY)]
+    bodies = [b for b in bodies if len(b.geoms) > 0]
+    n = 0
+    for i, a in enumerate(bodies):
+        for b in bodies[i + 1 :]:
+            spec.add_exclude(bodyname1=a.name, bodyname2=b.name)
+            n += 1
+    return n
