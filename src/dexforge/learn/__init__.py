@@ -1,0 +1,1 @@
+"""Learning: PPO training, evaluation, trajectory collection and datasets (``learn.datasets``)."""
