@@ -19,6 +19,7 @@ from dexforge.assets.objects._spec import (
     G,
     exclude_internal,
     geom,
+    harden_limits,
     new_spec,
     normalise_mass,
     quat_axis_angle,
@@ -55,6 +56,7 @@ def finish(spec: mujoco.MjSpec, mass: float, scale: float, *, recentre_origin: b
         recentre(spec)
     normalise_mass(spec, mass)
     exclude_internal(spec)
+    harden_limits(spec)
     return scale_spec(spec, scale)
 
 

@@ -267,3 +267,14 @@ def exclude_internal(spec: mujoco.MjSpec) -> int:
             spec.add_exclude(bodyname1=a.name, bodyname2=b.name)
             n += 1
     return n
+
+
+HARD_LIMIT_SOLIMP = [0.99, 0.999, 0.001, 0.5, 2.0]
+"""Joint-limit impedance for light moving parts (knobs, triggers): default limits are soft at 120 Hz."""
+
+
+def harden_limits(spec: mujoco.MjSpec) -> None:
+    """Give every limited joint of the object a stiff end stop."""
+    for j in spec.joints:
+        if j.type != mujoco.mjtJoint.mjJNT_FREE:
+            j.solimp_limit = list(HARD_LIMIT_SOLIMP)

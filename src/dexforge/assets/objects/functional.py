@@ -59,7 +59,6 @@ def _spring_joint(body, name, jtype, axis, rng, *, stiffness, damping, armature,
     j.springref = springref
     j.damping = [damping, 0.0, 0.0]
     j.armature = armature
-    j.solimp_limit = [0.99, 0.999, 0.001, 0.5, 2.0]  # hard end stop: a light part at 120 Hz is otherwise soft
     return j
 
 

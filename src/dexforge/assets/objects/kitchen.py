@@ -22,7 +22,7 @@ import mujoco
 
 from dexforge.assets.objects import OBJECTS
 from dexforge.assets.objects._procedural import check_scale, recentre, scaled_info
-from dexforge.assets.objects._spec import exclude_internal, scale_spec, site
+from dexforge.assets.objects._spec import exclude_internal, harden_limits, scale_spec, site
 from dexforge.assets.objects.base import BuildRequest, JointInfo, ObjectAsset, ObjectInfo
 from dexforge.errors import AssetError
 
@@ -98,6 +98,7 @@ def _finish(spec: mujoco.MjSpec, req: BuildRequest) -> mujoco.MjSpec:
     s = check_scale(req)
     recentre(spec)
     exclude_internal(spec)
+    harden_limits(spec)
     return scale_spec(spec, s)
 
 
