@@ -168,8 +168,8 @@ def _add_environment(spec: mujoco.MjSpec, cfg: SceneConfig) -> None:
     spec.visual.global_.offwidth = 1920
     spec.visual.global_.offheight = 1080
     spec.visual.quality.shadowsize = 2048
-    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
-    spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    spec.visual.headlight.ambient = [0.25, 0.25, 0.25]
+    spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
     spec.add_texture(
         name="skybox",
         type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
@@ -190,7 +190,7 @@ def _add_environment(spec: mujoco.MjSpec, cfg: SceneConfig) -> None:
     )
     floor_mat = spec.add_material(name="floor_mat", texrepeat=[8, 8], reflectance=0.05)
     floor_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
-    spec.add_material(name="table_mat", rgba=[0.72, 0.66, 0.58, 1.0])
+    spec.add_material(name="table_mat", rgba=[0.62, 0.56, 0.5, 1.0])
     wb = spec.worldbody
     floor_z = cfg.table.floor_z if cfg.table.enabled else cfg.table.top_z
     wb.add_geom(
@@ -201,7 +201,7 @@ def _add_environment(spec: mujoco.MjSpec, cfg: SceneConfig) -> None:
         material="floor_mat",
     )
     wb.add_light(name="key_light", pos=[0.3, -0.3, 2.5], dir=[-0.1, 0.1, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
-                 diffuse=[0.6, 0.6, 0.6], castshadow=1)
+                 diffuse=[0.5, 0.5, 0.5], castshadow=1)
     wb.add_light(name="fill_light", pos=[-1.0, 1.0, 2.0], dir=[0.4, -0.4, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
                  diffuse=[0.25, 0.25, 0.25], castshadow=0)
     if cfg.table.enabled:
@@ -333,7 +333,12 @@ def build_scene(cfg: SceneConfig) -> BuiltScene:
 
     init_qpos = model.qpos0.copy()
     init_qpos[robot.qpos_adr] = robot.home_qpos
-    for name, obj in objects.items():
+    for jname, value in rinfo.home_qpos.items():  # passive (coupled) joints start at their home too
+        if jname not in rinfo.joints:
+            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ROBOT_PREFIX + jname)
+            if jid >= 0:
+                init_qpos[model.jnt_qposadr[jid]] = value
+    for obj in objects.values():
         for jname, value in obj.config.joint_state.items():
             j = obj.joints[jname]
             init_qpos[j.qpos_adr] = float(np.clip(value, *j.range))

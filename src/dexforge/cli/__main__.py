@@ -1,0 +1,3 @@
+from dexforge.cli import main
+
+main()
