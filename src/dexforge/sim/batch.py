@@ -94,6 +94,8 @@ class BatchSim:
         self._armature = b.expand("dof_armature") if len(self.sensors.eq_ids) else None  # [N, nv]
 
         self._act = layout.actuator_ids
+        self._group_onehot = np.zeros((len(CONTACT_GROUPS), len(self.sensors.force_group)))  # [6, K]
+        self._group_onehot[self.sensors.force_group, np.arange(len(self.sensors.force_group))] = 1.0
         self._act_slice = _as_slice(self._act)
         self._qadr_slice = _as_slice(layout.qpos_adr)
         self._dadr_slice = _as_slice(layout.dof_adr)
@@ -317,10 +319,10 @@ class BatchSim:
         """Robot joint limits [J, 2]."""
         return self.layout.joint_range.copy()
 
-    def _site_pose(self, ids, key: str) -> np.ndarray:
+    def _site_pose(self, site_ids: np.ndarray, quat_adr: np.ndarray, key: str) -> np.ndarray:
         def fn():
-            p = self._site_xpos[:, ids]  # [N, S, 3]
-            q = _math.mat_to_quat(self._site_xmat[:, ids])  # [N, S, 4]
+            p = self._site_xpos[:, site_ids]  # [N, S, 3]
+            q = self._sensordata[:, quat_adr[:, None] + np.arange(4)]  # [N, S, 4]
             return np.concatenate([p, q], axis=-1)
 
         return self._cached(key, fn)
@@ -328,7 +330,7 @@ class BatchSim:
     @property
     def fingertip_pose(self) -> np.ndarray:
         """Fingertip site poses (pos m, quat [w,x,y,z]) in the world frame, order ``fingers``. [N, F, 7]"""
-        return self._site_pose(self.layout.fingertip_site_ids, "tips")
+        return self._site_pose(self.layout.fingertip_site_ids, self.sensors.tip_quat_adr, "tips")
 
     @property
     def fingertip_pos(self) -> np.ndarray:
@@ -343,7 +345,9 @@ class BatchSim:
     @property
     def palm_pose(self) -> np.ndarray:
         """Palm site pose (z axis points out of the palm). [N, 7]"""
-        return self._site_pose(np.array([self.layout.palm_site_id]), "palm")[:, 0]
+        return self._site_pose(
+            np.array([self.layout.palm_site_id]), np.array([self.sensors.palm_quat_adr]), "palm"
+        )[:, 0]
 
     @property
     def palm_pos(self) -> np.ndarray:
@@ -358,7 +362,7 @@ class BatchSim:
     @property
     def ee_pose(self) -> np.ndarray:
         """End-effector site pose driven by ``ee_delta`` control. [N, 7]"""
-        return self._site_pose(np.array([self.layout.ee_site_id]), "ee")[:, 0]
+        return self._site_pose(np.array([self.layout.ee_site_id]), np.array([self.sensors.ee_quat_adr]), "ee")[:, 0]
 
     @property
     def object_names(self) -> tuple[str, ...]:
@@ -450,11 +454,9 @@ class BatchSim:
         o = self.sensors.object_names.index(self._obj(name).name)
 
         def fn():
-            adr = self.sensors.force_adr[o]  # [K]
-            f = self._sensordata[:, adr[:, None] + np.arange(3)]  # [N, K, 3]
-            out = np.zeros((self.num_envs, len(CONTACT_GROUPS), 3))
-            np.add.at(out, (slice(None), self.sensors.force_group), f)
-            return out
+            adr = (self.sensors.force_adr[o][:, None] + np.arange(3)).ravel()  # [3K]
+            f = self._sensordata[:, adr].reshape(self.num_envs, -1, 3)  # [N, K, 3]
+            return np.einsum("gk,nkd->ngd", self._group_onehot, f)  # [N, 6, 3]
 
         return self._cached(f"cf/{name}", fn)
 

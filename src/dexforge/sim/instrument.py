@@ -4,6 +4,8 @@
   group at read time;
 * one ``contact`` sensor (minimum distance) per object between the robot subtree and the object subtree,
   for penetration depth;
+* one ``framequat`` sensor per fingertip site, the palm site and the EE site (orientations without a
+  Python-side matrix conversion);
 * one inactive ``joint`` equality per controllable robot joint; freezing a joint activates its equality at
   the joint's value (per world), so frozen joints hold regardless of actuator gains.
 
@@ -37,6 +39,9 @@ class SensorMap:
     force_adr: np.ndarray  # [O, K] start of the 3-vector force of contact body k with object o
     force_group: np.ndarray  # [K] contact group index (0..5) of contact body k
     dist_adr: np.ndarray  # [O] min-distance sensor of robot vs object o
+    tip_quat_adr: np.ndarray  # [F] framequat of fingertip site f (4 values)
+    palm_quat_adr: int
+    ee_quat_adr: int
     eq_ids: np.ndarray  # [J] equality id freezing robot joint j
     object_names: tuple[str, ...]
 
@@ -79,6 +84,14 @@ def instrument(spec: mujoco.MjSpec, model: mujoco.MjModel, layout: SimLayout) ->
             refname=ref,
             intprm=[_DIST, _REDUCE_MINDIST, 1],
         )
+    quat_sites = [*layout.fingertip_site_ids.tolist(), layout.palm_site_id, layout.ee_site_id]
+    for k, site in enumerate(quat_sites):
+        spec.add_sensor(
+            name=f"dexforge/quat/{k}",
+            type=Sens.mjSENS_FRAMEQUAT,
+            objtype=Obj.mjOBJ_SITE,
+            objname=model.site(int(site)).name,
+        )
     for j in layout.joint_ids:
         spec.add_equality(
             name=f"dexforge/freeze/{model.joint(int(j)).name}",
@@ -103,11 +116,15 @@ def instrument(spec: mujoco.MjSpec, model: mujoco.MjModel, layout: SimLayout) ->
             s += 1
         dist_adr[o] = new.sensor_adr[s]
         s += 1
+    quat_adr = np.asarray(new.sensor_adr[s : s + len(quat_sites)], dtype=np.int64)
     eq_ids = np.arange(base_eq, base_eq + len(layout.joint_ids), dtype=np.int64)
     return new, SensorMap(
         force_adr=force_adr,
         force_group=np.asarray(groups, dtype=np.int64),
         dist_adr=dist_adr,
+        tip_quat_adr=quat_adr[:-2],
+        palm_quat_adr=int(quat_adr[-2]),
+        ee_quat_adr=int(quat_adr[-1]),
         eq_ids=eq_ids,
         object_names=names,
     )

@@ -1,0 +1,44 @@
+"""``dexforge bench sim [--json]``: batched-simulation throughput (code in ``dexforge.sim.bench``)."""
+
+from __future__ import annotations
+
+import typer
+
+from dexforge.cli._common import echo_json
+
+bench_app = typer.Typer(help="Throughput benchmarks.", no_args_is_help=True)
+
+
+@bench_app.command("sim")
+def sim(
+    json_out: bool = typer.Option(False, "--json", help="Print {machine, rows} as JSON on stdout."),
+    threads: int = typer.Option(2, help="Threads for dexforge and raw mujoco.rollout."),
+    num_envs: str = typer.Option("1,16,64,256", help="Comma-separated world counts."),
+    models: str = typer.Option("adroit_door,franka_leap_cube", help="Comma-separated: adroit_door, franka_leap_cube."),
+    reps: int = typer.Option(3, help="Interleaved repetitions (best is kept)."),
+    worlds_steps: int = typer.Option(4096, help="Env steps per measurement, summed over worlds."),
+):
+    """Env steps/s of the batched API vs raw mujoco.rollout vs gymnasium-robotics' AdroitHandDoor-v1."""
+    from dexforge.errors import ConfigError
+    from dexforge.sim.bench import MODELS, BenchConfig, format_table, machine, run
+
+    ms = tuple(m.strip() for m in models.split(",") if m.strip())
+    bad = [m for m in ms if m not in MODELS]
+    if bad:
+        raise ConfigError(f"unknown benchmark model(s) {', '.join(bad)} (choose from {', '.join(MODELS)})", "--models")
+    try:
+        ns = tuple(int(x) for x in num_envs.split(",") if x.strip())
+    except ValueError:
+        raise ConfigError("must be comma-separated integers, e.g. 1,16,64", "--num-envs") from None
+    cfg = BenchConfig(num_envs=ns, threads=threads, models=ms, reps=reps, worlds_steps=worlds_steps)
+    log = None if json_out else (lambda row: typer.echo(str(row), err=True))
+    rows = run(cfg, log=log)
+    if json_out:
+        echo_json({"machine": machine(), "rows": rows})
+    else:
+        typer.echo(machine())
+        typer.echo(format_table(rows))
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(bench_app, name="bench")

@@ -1,0 +1,180 @@
+"""Throughput benchmark of the batched simulator (``dexforge bench sim``; ``bench/bench_sim.py``).
+
+Per model and world count N, on the same thread count:
+
+* ``dexforge_sps``: env steps/s through the public batched API (actions in; robot qpos, fingertip poses,
+  object pose and per-group contact forces out, every step);
+* ``rollout_sps``: raw ``mujoco.rollout`` of the same uninstrumented model, N worlds, the same number of
+  physics steps in one call (the physical limit);
+* ``gymnasium_sps``: gymnasium-robotics ``AdroitHandDoor-v1`` env steps/s (one env; Door rows only).
+
+Door rows step the Adroit door model at gymnasium's frame skip (5). Each figure is the best of ``reps``
+interleaved repetitions, which filters out other processes' bursts on a shared machine.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+MODELS = ("adroit_door", "franka_leap_cube")
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """What to measure."""
+
+    num_envs: tuple[int, ...] = (1, 16, 64, 256)
+    """World counts N."""
+    threads: int = 2
+    """Threads for both the batched API and raw rollout."""
+    models: tuple[str, ...] = MODELS
+    """``adroit_door`` and/or ``franka_leap_cube``."""
+    worlds_steps: int = 4096
+    """Env steps per measurement summed over worlds (T = max(min_steps, worlds_steps // N))."""
+    min_steps: int = 20
+    """Fewest control steps per measurement."""
+    reps: int = 3
+    """Interleaved repetitions; the best is reported."""
+    seed: int = 0
+
+
+def _make_sim(name: str, n: int, threads: int):
+    from dexforge.sim.batch import BatchSim
+
+    if name == "adroit_door":
+        return BatchSim.adroit_door(n, nthread=threads, control=_absolute())
+    from dexforge.scene.config import ObjectConfig, SceneConfig
+
+    cfg = SceneConfig(
+        name="bench_franka_leap_cube",
+        robot={"name": "franka_leap"},
+        objects=[ObjectConfig(name="cube", asset="primitive/box", size=[0.05, 0.05, 0.05], pos=(0.0, 0.0, 0.0))],
+    )
+    return BatchSim.from_scene(cfg, n, nthread=threads, control=_absolute())
+
+
+def _absolute():
+    from dexforge.sim.control import ControlSpec
+
+    return ControlSpec(mode="both", action_type="absolute")
+
+
+def _time_dexforge(sim, actions: np.ndarray) -> float:
+    obj = sim.object_names[0]
+    sim.reset()
+    sim.step(actions[0])
+    t0 = time.perf_counter()
+    for a in actions:
+        sim.step(a)
+        _ = sim.robot_qpos, sim.fingertip_pose, sim.object_pose(obj), sim.contact_forces(obj)
+    return time.perf_counter() - t0
+
+
+def _time_rollout(model, roll, datas, state0: np.ndarray, control: np.ndarray) -> float:
+    t0 = time.perf_counter()
+    roll.rollout(model, datas, state0, control)
+    return time.perf_counter() - t0
+
+
+def _raw_model(sim):
+    """The scene's model without dexforge's sensors/equalities, and its initial full-physics state."""
+    if sim.scene is not None:
+        model = sim.scene.model
+        data = sim.scene.make_data()
+    else:
+        from dexforge.sim.layout import adroit_door_path
+
+        model = mujoco.MjModel.from_xml_path(adroit_door_path())
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    return model, state
+
+
+def _time_gymnasium(steps: int, seed: int) -> float:
+    import gymnasium as gym
+    import gymnasium_robotics  # noqa: F401  (registers the Adroit envs)
+
+    env = gym.make("AdroitHandDoor-v1")
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    acts = [env.action_space.sample() for _ in range(steps)]
+    t0 = time.perf_counter()
+    for a in acts:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    dt = time.perf_counter() - t0
+    env.close()
+    return dt
+
+
+def machine() -> str:
+    """One line naming the machine the numbers come from."""
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load {load:.2f}, mujoco {mujoco.__version__}"
+
+
+def run(cfg: BenchConfig | None = None, log=None) -> list[dict]:
+    """Measure every (model, N) row; returns rows with the keys documented in the module docstring."""
+    cfg = cfg or BenchConfig()
+    rows: list[dict] = []
+    gym_sps = None
+    if "adroit_door" in cfg.models:
+        gsteps = 1000
+        gym_sps = max(gsteps / _time_gymnasium(gsteps, cfg.seed) for _ in range(cfg.reps))
+    for name in cfg.models:
+        for n in cfg.num_envs:
+            steps = max(cfg.min_steps, cfg.worlds_steps // n)
+            sim = _make_sim(name, n, cfg.threads)
+            rng = np.random.default_rng(cfg.seed)
+            actions = rng.uniform(-1, 1, (steps, n, sim.action_dim))
+            model, state0 = _raw_model(sim)
+            ctrl = np.broadcast_to(sim.layout.init_ctrl, (n, steps * sim.frame_skip, model.nu)).copy()
+            ctrl[:, :, sim.layout.actuator_ids] = rng.uniform(
+                model.actuator_ctrlrange[sim.layout.actuator_ids, 0],
+                model.actuator_ctrlrange[sim.layout.actuator_ids, 1],
+                (n, steps * sim.frame_skip, len(sim.layout.actuator_ids)),
+            )
+            state0 = np.ascontiguousarray(np.broadcast_to(state0, (n, state0.size)))
+            datas = [mujoco.MjData(model) for _ in range(max(1, cfg.threads))]
+            best_d, best_r = np.inf, np.inf
+            with mujoco.rollout.Rollout(nthread=cfg.threads) as roll:
+                _time_rollout(model, roll, datas, state0, ctrl[:, : sim.frame_skip])
+                for _ in range(cfg.reps):
+                    best_d = min(best_d, _time_dexforge(sim, actions))
+                    best_r = min(best_r, _time_rollout(model, roll, datas, state0, ctrl))
+            d_sps, r_sps = n * steps / best_d, n * steps / best_r
+            g = gym_sps if name == "adroit_door" else None
+            row = {
+                "model": name,
+                "num_envs": n,
+                "threads": cfg.threads,
+                "dexforge_sps": round(d_sps, 1),
+                "rollout_sps": round(r_sps, 1),
+                "gymnasium_sps": None if g is None else round(g, 1),
+                "ratio_rollout": round(d_sps / r_sps, 3),
+                "ratio_gymnasium": None if g is None else round(d_sps / g, 3),
+            }
+            rows.append(row)
+            if log is not None:
+                log(row)
+    return rows
+
+
+def format_table(rows: list[dict]) -> str:
+    """A Markdown table of benchmark rows."""
+    keys = ["model", "num_envs", "threads", "dexforge_sps", "rollout_sps", "gymnasium_sps", "ratio_rollout", "ratio_gymnasium"]
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    for r in rows:
+        lines.append("| " + " | ".join("-" if r[k] is None else str(r[k]) for k in keys) + " |")
+    return "\n".join(lines)
