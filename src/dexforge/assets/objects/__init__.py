@@ -18,4 +18,10 @@ def _load_builtin() -> None:
 
 _load_builtin()
 
-__all__ = ["OBJECTS", "Activation", "BuildRequest", "JointInfo", "ObjectAsset", "ObjectInfo", "get_object"]
+from dexforge.assets.objects.functional import is_activated  # noqa: E402
+from dexforge.assets.objects.mesh_import import build_mesh_object  # noqa: E402
+
+__all__ = [
+    "OBJECTS", "Activation", "BuildRequest", "JointInfo", "ObjectAsset", "ObjectInfo", "build_mesh_object",
+    "get_object", "is_activated",
+]
