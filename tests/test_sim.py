@@ -123,17 +123,36 @@ def test_contact_force_when_pressing_and_zero_when_apart():
         name="block", asset="primitive/box", size=[0.02, 0.02, 0.02], pos=(tip[0], tip[1], tip[2] - 0.01), fixed=True
     )
     pressing = BatchSim.from_scene(_scene(robot, objects=(box,)), 2, nthread=2)
-    pressing.step()
-    pressing.step()
+    for _ in range(10):
+        pressing.step()
     f = pressing.contact_forces("block")  # [N, 6]
     assert f.shape == (2, 6)
     assert np.all(f[:, 1] > 1e-3)  # index finger group
     assert np.all(pressing.penetration("block") > 0)
+    # matches forces summed from MuJoCo's contact list (settled press: one substep apart)
+    assert np.allclose(f[0], _group_forces_from_contacts(pressing, "block"), rtol=0.05, atol=1e-3)
     far = box.model_copy(update={"pos": (0.6, 0.4, 0.0)})
     apart = BatchSim.from_scene(_scene(robot, objects=(far,)), 2, nthread=2)
     apart.step()
     assert np.all(apart.contact_forces("block") == 0.0)
     assert np.all(apart.penetration() == 0.0)
+
+
+def _group_forces_from_contacts(sim: BatchSim, name: str) -> np.ndarray:
+    import mujoco
+
+    d, m = sim.world_data(0), sim.model
+    obj = set(sim.layout.objects[name].geom_ids.tolist())
+    groups = [set(sim.scene.robot.contact_geoms[g].tolist()) for g in ("th", "ff", "mf", "rf", "lf", "palm")]
+    f = np.zeros((6, 3))
+    for i in range(d.ncon):
+        c = d.contact[i]
+        for k, gs in enumerate(groups):
+            if (c.geom1 in gs and c.geom2 in obj) or (c.geom2 in gs and c.geom1 in obj):
+                fc = np.zeros(6)
+                mujoco.mj_contactForce(m, d, i, fc)
+                f[k] += c.frame.reshape(3, 3).T @ fc[:3]
+    return np.linalg.norm(f, axis=-1)
 
 
 def test_delta_and_absolute_targets_are_clipped():

@@ -1,7 +1,8 @@
 """Add what the batched state API reads to a scene's spec: contact sensors and joint-freezing equalities.
 
-* one ``contact`` sensor (net force, world frame) per (robot contact body, object) pair, summed per finger
-  group at read time;
+* ``contact`` sensors (net force, world frame) between each finger group and each object: one on the
+  group's subtree when the group is exactly one body's subtree (a finger chain), else one per body,
+  summed per group at read time;
 * one ``contact`` sensor (minimum distance) per object between the robot subtree and the object subtree,
   for penetration depth;
 * one ``framequat`` sensor per fingertip site, the palm site and the EE site (orientations without a
@@ -36,8 +37,8 @@ FREEZE_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 class SensorMap:
     """Where the added sensors live in ``sensordata``."""
 
-    force_adr: np.ndarray  # [O, K] start of the 3-vector force of contact body k with object o
-    force_group: np.ndarray  # [K] contact group index (0..5) of contact body k
+    force_adr: np.ndarray  # [O, K] start of the 3-vector net force of sensor k (a body or subtree) on object o
+    force_group: np.ndarray  # [K] contact group index (0..5) of force sensor k
     dist_adr: np.ndarray  # [O] min-distance sensor of robot vs object o
     tip_quat_adr: np.ndarray  # [F] framequat of fingertip site f (4 values)
     palm_quat_adr: int
@@ -53,22 +54,29 @@ def instrument(spec: mujoco.MjSpec, model: mujoco.MjModel, layout: SimLayout) ->
     base_eq = model.neq
     Obj, Sens = mujoco.mjtObj, mujoco.mjtSensor
 
-    bodies: list[int] = []
+    # per group: one subtree sensor when the group is exactly one body's subtree, else one per body
+    sources: list[tuple[int, int]] = []  # (objtype, body id)
     groups: list[int] = []
     for g, name in enumerate(CONTACT_GROUPS):
-        for b in layout.contact_bodies.get(name, np.zeros(0, np.int64)):
-            bodies.append(int(b))
+        members = [int(b) for b in layout.contact_bodies.get(name, np.zeros(0, np.int64))]
+        root = _subtree_root(model, members)
+        if root is not None and len(members) > 1:
+            sources.append((int(Obj.mjOBJ_XBODY), root))
             groups.append(g)
+        else:
+            for b in members:
+                sources.append((int(Obj.mjOBJ_BODY), b))
+                groups.append(g)
     names = tuple(layout.objects)
     n_added = 0
     for oname in names:
         obj = layout.objects[oname]
         ref = model.body(obj.body_id).name
-        for b in bodies:
+        for objtype, b in sources:
             spec.add_sensor(
                 name=f"dexforge/force/{oname}/{n_added}",
                 type=Sens.mjSENS_CONTACT,
-                objtype=Obj.mjOBJ_BODY,
+                objtype=mujoco.mjtObj(objtype),
                 objname=model.body(b).name,
                 reftype=Obj.mjOBJ_XBODY,
                 refname=ref,
@@ -106,7 +114,7 @@ def instrument(spec: mujoco.MjSpec, model: mujoco.MjModel, layout: SimLayout) ->
     if new.nbody != model.nbody or new.njnt != model.njnt or new.nsite != model.nsite or new.ngeom != model.ngeom:
         raise RuntimeError("instrumenting the scene changed its element ids")  # pragma: no cover - invariant
 
-    K = len(bodies)
+    K = len(sources)
     force_adr = np.zeros((len(names), K), dtype=np.int64)
     dist_adr = np.zeros(len(names), dtype=np.int64)
     s = base_sensors
@@ -128,3 +136,19 @@ def instrument(spec: mujoco.MjSpec, model: mujoco.MjModel, layout: SimLayout) ->
         eq_ids=eq_ids,
         object_names=names,
     )
+
+
+def _subtree_root(model: mujoco.MjModel, members: list[int]) -> int | None:
+    """The member whose subtree is exactly ``members``, or None."""
+    if not members:
+        return None
+    want = set(members)
+    parent = model.body_parentid
+    for r in members:
+        sub = {r}
+        for b in range(r + 1, model.nbody):  # children come after parents in MuJoCo's body order
+            if int(parent[b]) in sub:
+                sub.add(b)
+        if sub == want:
+            return r
+    return None
