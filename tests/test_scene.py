@@ -221,3 +221,10 @@ def test_cli_validate_render_export(tmp_path):
     r = _cli("scene", "export", str(good), "--out", str(xml))
     assert r.returncode == 0, r.stderr
     assert Path(xml).read_text().startswith("<mujoco")
+
+
+def test_scene_schema_doc_is_current():
+    from dexforge.scene.schema_doc import render_markdown
+
+    doc = Path(__file__).resolve().parents[1] / "docs" / "scene_yaml.md"
+    assert doc.read_text() == render_markdown(), "run: python -m dexforge.scene.schema_doc docs/scene_yaml.md"

@@ -22,7 +22,7 @@ STAGE_METHODS = ("motion_planning", "RL")
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, use_attribute_docstrings=True)
 
 
 def _finite(values, what: str = "values"):
@@ -196,8 +196,11 @@ class CameraConfig(_Model):
     """A camera looking from ``pos`` at ``lookat``."""
 
     name: str
+    """Camera name (PNG file stem)."""
     pos: Vec3
+    """Camera position (m)."""
     lookat: Vec3
+    """Point the camera looks at (m)."""
     fovy: float = 45.0
     """Vertical field of view (degrees)."""
 
@@ -248,7 +251,9 @@ class Range(_Model):
     """A closed interval [low, high]."""
 
     low: float
+    """Lower bound."""
     high: float
+    """Upper bound."""
 
     @model_validator(mode="after")
     def _order(self):
@@ -288,12 +293,16 @@ class RandomizationConfig(_Model):
 class StageConfig(BaseModel):
     """One subtask. Filled by task decomposition; unknown keys are kept (round-tripped)."""
 
-    model_config = ConfigDict(extra="allow")
+    model_config = ConfigDict(extra="allow", use_attribute_docstrings=True)
 
     name: str | None = None
+    """Short stage id (e.g. ``approach_apple``)."""
     instruction: str = ""
+    """What this stage does, in words (shown to the model writing its reward)."""
     method: Literal["motion_planning", "RL"] = "RL"
+    """How the stage is solved: a planned arm motion or a learned policy."""
     control_joint: Literal["arm", "hand", "both", "three_finger", "arm_two_finger", "lift_inspire"] = "both"
+    """Control mode: which joint groups are free; the rest hold their value."""
     target: dict[str, Any] | None = None
     """For motion planning: a target palm pose relative to an object, e.g.
     ``{"object": "apple", "offset": [0, 0, 0.12], "approach": "top"}``."""
@@ -303,17 +312,25 @@ class SceneConfig(_Model):
     """A complete scene: robot, table, objects, cameras, sim rates, randomization and stages."""
 
     name: str = "scene"
+    """Task/scene identifier (used for directory names)."""
     instruction: str = ""
+    """The natural-language task this scene is for."""
     robot: RobotConfig = Field(default_factory=RobotConfig)
+    """Which robot, where (see ``robot``)."""
     table: TableConfig = Field(default_factory=TableConfig)
+    """The work table (see ``table``)."""
     objects: list[ObjectConfig] = Field(default_factory=list)
+    """Object instances (see ``objects[i]``)."""
     cameras: list[Annotated[str | CameraConfig, Field(union_mode="left_to_right")]] = Field(
         default_factory=lambda: list(DEFAULT_CAMERAS)
     )
     """Camera presets by name (``left_overhead``, ``right_overhead``, ``top_down``) or full camera dicts."""
     sim: SimConfig = Field(default_factory=SimConfig)
+    """Simulation rates (see ``sim``)."""
     randomization: RandomizationConfig = Field(default_factory=RandomizationConfig)
+    """Domain randomization at reset (see ``randomization``)."""
     stages: list[StageConfig] = Field(default_factory=list)
+    """Subtasks written by task decomposition (see ``stages[i]``)."""
 
     @field_validator("cameras")
     @classmethod
