@@ -1,0 +1,419 @@
+"""The offline generator behind the heuristic responders: proposals, instruction expansion, placement.
+
+Everything here reads plain dicts (the structured ``context`` a request carries) and returns plain dicts
+the responders serialise; nothing is canned: proposals come from affordance families over the library
+passed in, placements from the solver in :mod:`dexforge.tasks.placement`.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+
+import numpy as np
+
+from dexforge.tasks import placement as pl
+from dexforge.tasks.families import (
+    FAMILIES,
+    FAMILY_BY_ID,
+    Family,
+    enumerate_candidates,
+    environment_for,
+    part_word,
+    small_graspable,
+    words,
+)
+
+# ----------------------------------------------------------------------------------------------- steps
+
+
+def _step(action: str, obj: str, mode: str, text: str, reason: str, target: str | None = None) -> dict:
+    return {"action": action, "object": obj, "target": target, "control_mode": mode, "text": text, "reason": reason}
+
+
+def family_steps(fam: Family, names: list[str], objs: tuple[dict, ...]) -> list[dict]:
+    a = names[0]
+    wa = words(objs[0])
+    wb = words(objs[1]) if len(objs) > 1 else ""
+    part = part_word(objs[-1]) if fam.id in ("open", "close", "store_in", "press") else ""
+    slide = any(j["type"] == "slide" for j in objs[-1].get("articulated_joints") or [])
+    reach = "gross arm motion brings the palm next to the object"
+    fingers = "finger-level contact control"
+    if fam.id == "lift":
+        return [_step("approach", a, "arm", f"approach the {wa}", reach),
+                _step("grasp", a, "hand", f"grasp the {wa}", fingers),
+                _step("lift", a, "both", f"lift the {wa}", "the arm raises while the fingers keep the grip")]
+    if fam.id in ("place_in", "stack"):
+        b = names[1]
+        prep = "into" if fam.id == "place_in" else "onto"
+        return [_step("approach", a, "arm", f"approach the {wa}", reach),
+                _step("grasp", a, "hand", f"grasp the {wa}", fingers),
+                _step("move", a, "arm", f"move the {wa} above the {wb}", "transport through free space", target=b),
+                _step("release", a, "hand", f"release the {wa} {prep} the {wb}", "open the fingers", target=b)]
+    if fam.id == "open":
+        verb = "pull" if slide else "open"
+        return [_step("approach", a, "arm", f"approach the {wa} {part} handle", reach),
+                _step("grasp", a, "hand", f"grasp the {part} handle", fingers),
+                _step(verb, a, "both", f"{verb} the {wa} {part}", "the arm moves the handle along its arc while the hand holds it")]
+    if fam.id == "close":
+        verb = "push" if slide else "close"
+        return [_step("approach", a, "arm", f"approach the open {part} of the {wa}", reach),
+                _step(verb, a, "both", f"{verb} the {wa} {part} shut", "the palm pushes the part back along its motion")]
+    if fam.id == "store_in":
+        b = names[1]
+        verb = "pull" if slide else "open"
+        return [_step(verb, b, "both", f"{verb} the {wb} {part}", "reach the handle and move it open"),
+                _step("approach", a, "arm", f"approach the {wa}", reach),
+                _step("grasp", a, "hand", f"grasp the {wa}", fingers),
+                _step("move", a, "arm", f"move the {wa} into the {wb}", "transport into the opening", target=b),
+                _step("release", a, "hand", f"release the {wa} inside the {wb}", "open the fingers", target=b)]
+    if fam.id == "press":
+        act = "press" if "press" in objs[0].get("affordances", ()) else "rotate"
+        return [_step("approach", a, "arm", f"approach the {wa}", reach),
+                _step("grasp", a, "hand", f"grasp the {wa}", fingers),
+                _step(act, a, "hand", f"{act} the {wa} {part}", "a single finger (or the fingers) actuate the mechanism")]
+    if fam.id == "rotate":
+        return [_step("approach", a, "arm", f"approach the {wa}", reach),
+                _step("grasp", a, "hand", f"grasp the {wa}", fingers),
+                _step("rotate", a, "hand", f"rotate the {wa} in hand", "the wrist stays fixed; only fingers move")]
+    if fam.id == "pour":
+        b = names[1]
+        return [_step("approach", a, "arm", f"approach the {wa}", reach),
+                _step("grasp", a, "hand", f"grasp the {wa}", fingers),
+                _step("move", a, "arm", f"move the {wa} above the {wb}", "transport through free space", target=b),
+                _step("rotate", a, "both", f"tilt the {wa} over the {wb}", "wrist rotation with a stable grip", target=b)]
+    if fam.id == "push":
+        b = names[1]
+        return [_step("approach", a, "arm", f"approach the {wa} from behind", reach),
+                _step("push", a, "arm", f"push the {wa} toward the {wb}", "the hand slides the object along the table",
+                      target=b)]
+    raise ValueError(f"unknown family {fam.id}")
+
+
+SUCCESS = {
+    "lift": "the {a} is at least 0.10 m above its start while held by at least three fingertips",
+    "place_in": "the {a} rests inside the {b} and no fingertip touches it",
+    "stack": "the {a} rests on top of the {b} and stays there for one second",
+    "open": "the {part} joint of the {a} is at least 60% of its range open",
+    "close": "the {part} joint of the {a} is within 5% of its closed position",
+    "store_in": "the {b} {part} is open and the {a} lies inside the {b}",
+    "press": "the {part} of the {a} is displaced past its activation threshold while the {a} is held",
+    "rotate": "the {a} has turned at least 90 degrees about a vertical axis and is still in the hand",
+    "pour": "the {a}'s opening points below horizontal above the {b}",
+    "push": "the {a} is within 0.10 m of the {b} and was never lifted more than 0.02 m",
+}
+
+TASK_NAMES = {
+    "lift": "lift_{a}", "place_in": "put_{a}_in_{b}", "stack": "stack_{a}_on_{b}", "open": "open_{a}_{part}",
+    "close": "close_{a}_{part}", "store_in": "store_{a}_in_{b}", "press": "actuate_{a}_{part}",
+    "rotate": "rotate_{a}_in_hand", "pour": "pour_{a}_into_{b}", "push": "push_{a}_to_{b}",
+}
+
+
+def _scene_names(objs) -> list[str]:
+    names: list[str] = []
+    for o in objs:
+        base = re.sub(r"[^A-Za-z0-9_]", "_", o["id"].rsplit("/", 1)[-1])
+        n, k = base, 2
+        while n in names:
+            n, k = f"{base}_{k}", k + 1
+        names.append(n)
+    return names
+
+
+def build_proposal(fam: Family, objs: tuple[dict, ...], rng: np.random.Generator, *,
+                   context_obj: dict | None = None, phrasing: int | None = None) -> dict:
+    """A complete proposal dict for one family and its role objects."""
+    all_objs = objs + ((context_obj,) if context_obj else ())
+    names = _scene_names(all_objs)
+    fmt = {"a": words(objs[0]), "b": words(objs[1]) if len(objs) > 1 else "",
+           "part": part_word(objs[-1]) if fam.id in ("open", "close", "store_in", "press") else ""}
+    k = int(rng.integers(len(fam.phrasings))) if phrasing is None else phrasing % len(fam.phrasings)
+    description = fam.phrasings[k].format(**fmt)
+    steps = family_steps(fam, names, objs)
+    roles = [r for r, _ in fam.roles] + (["context"] if context_obj else [])
+    env = environment_for(objs)
+    n_steps = len(steps)
+    obj_entries = []
+    for o, n, role in zip(all_objs, names, roles, strict=True):
+        props = [f"{'x'.join(f'{s:g}' for s in o['size_m'])} m"]
+        if o.get("graspable"):
+            props.append("graspable")
+        if o.get("container"):
+            props.append("container")
+        if o.get("articulated_joints"):
+            props.append("joints " + ", ".join(j["name"] for j in o["articulated_joints"]))
+        obj_entries.append({"name": n, "asset": o["id"], "role": role, "note": "; ".join(props)})
+    name_fmt = {"a": names[0], "b": names[1] if len(objs) > 1 else "", "part": fmt["part"].replace(" ", "_")}
+    return {
+        "task_name": TASK_NAMES[fam.id].format(**name_fmt),
+        "description": description,
+        "objects": obj_entries,
+        "steps": steps,
+        "scene_context": {
+            "environment": env,
+            "complexity": "Basic" if n_steps <= 2 else ("Intermediate" if n_steps <= 4 else "Advanced"),
+            "duration": "Short" if n_steps <= 3 else ("Medium" if n_steps <= 4 else "Long"),
+            "category": fam.category,
+        },
+        "spatial_considerations": [
+            "every object the hand touches stands within 0.8 m of the robot base, in front of it",
+            "small objects keep 0.05 m clearance, large ones 0.1 m; articulated parts have room to swing",
+        ],
+        "success_criteria": [SUCCESS[fam.id].format(**fmt)],
+        "template": fam.id,
+    }
+
+
+# ------------------------------------------------------------------------------------------- proposals
+
+
+def _novelty_pick(cands, used: list[dict], rng: np.random.Generator):
+    fam_count: dict[str, int] = {}
+    asset_count: dict[str, int] = {}
+    seen = set()
+    for u in used:
+        fam_count[u.get("template", "")] = fam_count.get(u.get("template", ""), 0) + 1
+        for a in u.get("assets", []):
+            asset_count[a] = asset_count.get(a, 0) + 1
+        seen.add((u.get("template", ""), tuple(sorted(u.get("assets", [])))))
+    best, best_score = None, -math.inf
+    for fam, objs in cands:
+        ids = [o["id"] for o in objs]
+        score = -3.0 * fam_count.get(fam.id, 0) - 1.0 * sum(asset_count.get(i, 0) for i in ids)
+        if (fam.id, tuple(sorted(ids))) in seen:
+            score -= 50.0
+        score += float(rng.uniform(0, 2.0))
+        if score > best_score:
+            best, best_score = (fam, objs), score
+    return best
+
+
+def propose(objects: list[dict], *, seed: int, used: list[dict] | None = None,
+            avoid_assets: set[str] | None = None) -> dict:
+    """One proposal that is novel relative to ``used`` (earlier proposals' template + assets)."""
+    rng = np.random.default_rng(seed)
+    pool = [o for o in objects if not avoid_assets or o["id"] not in avoid_assets]
+    cands = enumerate_candidates(pool)
+    if not cands:
+        raise ValueError("the object library supports no task family (need graspable objects at least)")
+    fam, objs = _novelty_pick(cands, used or [], rng)
+    ctx = None
+    if rng.random() < 0.5:
+        extras = [o for o in pool if small_graspable(o) and o["id"] not in {x["id"] for x in objs}]
+        if extras:
+            ctx = extras[int(rng.integers(len(extras)))]
+    return build_proposal(fam, objs, rng, context_obj=ctx)
+
+
+# --------------------------------------------------------------------------------- instruction expansion
+
+VERBS: list[tuple[tuple[str, ...], str]] = [
+    (("pour",), "pour"),
+    (("store", "stow", "put away"), "store_in"),
+    (("stack",), "stack"),
+    (("put", "place", "drop", "insert", "transfer"), "place_in"),
+    (("open", "unlatch"), "open"),
+    (("close", "shut"), "close"),
+    (("push", "slide", "nudge", "shove"), "push"),
+    (("press", "squeeze", "spray", "switch on", "turn on", "activate", "click", "trigger"), "press"),
+    (("rotate", "spin", "twist", "reorient", "turn"), "rotate"),
+    (("grab", "grasp", "pick", "take", "lift", "hold", "get", "raise", "fetch"), "lift"),
+]
+
+SYNONYMS = {
+    "pear": "fruit", "peach": "fruit", "plum": "fruit", "mango": "fruit", "kiwi": "fruit", "grape": "fruit",
+    "strawberry": "fruit", "fruit": "fruit", "lime": "lemon", "tangerine": "orange", "glass": "cup",
+    "tumbler": "cup", "dish": "plate", "pot": "bowl", "basin": "bowl", "ball": "tennis_ball",
+    "cube": "rubik_cube", "pencil": "pen", "notebook": "book", "soda": "can", "box": "block",
+    "cupboard": "cabinet", "fridge": "cabinet", "refrigerator": "cabinet", "oven": "microwave",
+    "computer": "laptop", "notebook computer": "laptop", "phone": "remote_control", "remote": "remote_control",
+    "screwdriver": "marker", "knife": "spoon", "fork": "spoon", "toy": "toy_car", "car": "toy_car",
+}
+
+_STOP = {"the", "a", "an", "to", "into", "in", "on", "onto", "of", "and", "then", "it", "from", "with", "up",
+         "please", "inside", "over", "toward", "towards", "robot", "hand", "table", "my", "that", "this", "its"}
+
+
+def _mentions(instruction: str, objects: list[dict]) -> list[tuple[int, dict]]:
+    """(position, object) for library objects named in the instruction (basename or its words)."""
+    text = " " + re.sub(r"[^a-z0-9 ]", " ", instruction.lower()) + " "
+    hits = []
+    for o in objects:
+        for form in {words(o), words(o).replace(" ", "")}:
+            i = text.find(" " + form + " ")
+            if i < 0 and form.endswith(("s", "x")) is False:
+                i = text.find(" " + form + "s ")
+            if i >= 0:
+                hits.append((i, o))
+                break
+    hits.sort(key=lambda h: (h[0], -len(words(h[1]))))
+    out, taken = [], set()
+    for i, o in hits:
+        if o["id"] not in taken:
+            out.append((i, o))
+            taken.add(o["id"])
+    return out
+
+
+def _unknown_nouns(instruction: str, objects: list[dict], verbs: set[str]) -> list[str]:
+    known_words = set()
+    for o in objects:
+        known_words.update(words(o).split())
+    toks = re.findall(r"[a-z]+", instruction.lower())
+    return [t for t in toks if t not in _STOP and t not in verbs and t not in known_words and len(t) > 2]
+
+
+def _substitute(noun: str, objects: list[dict], pred) -> tuple[dict | None, str]:
+    pool = [o for o in objects if pred(o)]
+    if not pool:
+        return None, ""
+    syn = SYNONYMS.get(noun)
+    if syn:
+        for o in pool:
+            if words(o).replace(" ", "_") == syn:
+                return o, f"same kind of object ({syn})"
+        for o in pool:
+            if o["category"] == syn:
+                return o, f"same category ({syn})"
+    names = {words(o): o for o in pool}
+    close = difflib.get_close_matches(noun, list(names), n=1, cutoff=0.6)
+    if close:
+        return names[close[0]], "closest name"
+    return None, ""
+
+
+def expand_instruction(instruction: str, objects: list[dict], *, seed: int) -> dict:
+    """A proposal that does what the instruction asks and no more, with substitutions noted."""
+    rng = np.random.default_rng(seed)
+    low = instruction.lower()
+    fam_id, verb_words = "lift", set()
+    best = len(low) + 1
+    for keys, fid in VERBS:
+        for k in keys:
+            m = re.search(r"\b" + re.escape(k) + r"\b", low)
+            if m and m.start() < best:
+                best, fam_id = m.start(), fid
+    for keys, _ in VERBS:
+        verb_words.update(w for k in keys for w in k.split())
+    mentioned = [o for _, o in _mentions(instruction, objects)]
+    fam = FAMILY_BY_ID[fam_id]
+    if fam_id == "place_in" and len(mentioned) >= 2 and FAMILY_BY_ID["store_in"].roles[1][1](mentioned[1]):
+        fam = FAMILY_BY_ID["store_in"]
+    if fam_id == "place_in" and len(mentioned) >= 2 and not FAMILY_BY_ID["place_in"].roles[1][1](mentioned[1]) \
+            and FAMILY_BY_ID["stack"].roles[1][1](mentioned[1]):
+        fam = FAMILY_BY_ID["stack"]
+    notes: list[str] = []
+    unknown = _unknown_nouns(instruction, objects, verb_words)
+    chosen: list[dict] = []
+    for r, (role, pred) in enumerate(fam.roles):
+        match = next((o for o in mentioned if pred(o) and o not in chosen), None)
+        if match is None:
+            for noun in list(unknown):
+                sub, why = _substitute(noun, objects, pred)
+                if sub is not None and sub not in chosen:
+                    match = sub
+                    unknown.remove(noun)
+                    notes.append(f"'{noun}' is not in the object library; using {sub['id']} instead ({why})")
+                    break
+        if match is None:
+            pool = [o for o in objects if pred(o) and o not in chosen]
+            if r > 0 and chosen:
+                pool = [o for o in pool if fam.compatible(*chosen, o)] or pool
+            if not pool:
+                raise ValueError(f"no library object can play the '{role}' role of a '{fam.id}' task")
+            match = pool[int(rng.integers(len(pool)))]
+            notes.append(f"the instruction names no {role} object; chose {match['id']}")
+        chosen.append(match)
+    prop = build_proposal(fam, tuple(chosen), rng, phrasing=0)
+    prop["instruction"] = instruction
+    prop["interpreted_goal"] = prop["description"]
+    prop["substitutions"] = notes
+    prop["spatial_considerations"].append("kept to the action the instruction asks for; nothing added")
+    return prop
+
+
+# ------------------------------------------------------------------------------------------- placement
+
+ROLE_ORDER = {"articulated": 0, "container": 1, "support": 1, "manipulated": 2, "context": 3}
+
+
+def _joint_open(j: dict) -> float:
+    lo, hi = j["range"]
+    c = j.get("closed", 0.0)
+    return float(hi if abs(hi - c) >= abs(lo - c) else lo)
+
+
+def place_scene(proposal: dict, objects: dict[str, dict], robot: dict, table: dict, *, seed: int,
+                joint_requirements: dict[str, str]) -> dict:
+    """A scene dict (DESIGN.md schema) placing the proposal's objects by the placement rules."""
+    rng = np.random.default_rng(seed)
+    ws = pl.Workspace.from_context(robot, table)
+    entries = sorted(proposal["objects"], key=lambda e: ROLE_ORDER.get(e.get("role", "context"), 3))
+    placed: list[pl.Footprint] = []
+    by_name: dict[str, np.ndarray] = {}
+    out_objs = []
+    target_of = {s["object"]: s.get("target") for s in proposal["steps"] if s.get("target")}
+    for e in entries:
+        info = objects[e["asset"]]
+        size = info["size_m"]
+        fp = pl.Footprint(e["name"], np.zeros(2), pl.footprint_radius(size), pl.is_large(size), float(size[2]))
+        is_art = bool(info.get("articulated_joints"))
+        near = by_name.get(target_of.get(e["name"]) or "")
+        if near is None and e.get("role") == "manipulated" and by_name:
+            near = next(iter(by_name.values()))
+        xy = None
+        if is_art:
+            fp.fixed = True
+            for _ in range(600):
+                d = rng.uniform(*pl.FIXED_RING_M)
+                cxy = ws.polar(d, rng.uniform(-pl.MAX_BEARING_DEG, pl.MAX_BEARING_DEG))
+                if d - size[0] / 2 > 0.72:
+                    continue  # the front face (handle) must stay within reach
+                cand = fp.moved(cxy)
+                cand.half = pl.rotated_half(size, pl.facing_yaw(ws, cxy))
+                if ws.admissible(cand) and pl.clear_of(cand, placed):
+                    xy, fp.half = cand.xy, cand.half
+                    break
+        if xy is None:
+            xy = pl.find_spot(fp, ws, placed, rng, near=near, near_radius=0.3)
+        if xy is None:
+            xy = pl.nearest_free_spot(fp.moved(ws.polar(0.5, 0.0)), ws, placed)
+        if xy is None:
+            xy = ws.polar(0.5, float(rng.uniform(-45, 45)))  # crowded: the critic will sort it out
+        fp.xy = np.asarray(xy, dtype=float)
+        placed.append(fp)
+        by_name[e["name"]] = fp.xy
+        if is_art:
+            yaw = pl.facing_yaw(ws, fp.xy)
+            front = ws.base[:2] - fp.xy
+            front /= max(np.linalg.norm(front), 1e-9)
+            depth = size[0] / 2
+            swing = pl.Footprint(e["name"] + "__swing", fp.xy + front * (depth + 0.15), 0.2, False, 0.0)
+            placed.append(swing)
+        else:
+            yaw = float(rng.uniform(-math.pi, math.pi))
+        entry = {
+            "name": e["name"], "asset": e["asset"],
+            "pos": [round(float(fp.xy[0]), 4), round(float(fp.xy[1]), 4), round(ws.top_z, 4)],
+            "quat": pl.yaw_quat(yaw), "scale": 1.0,
+        }
+        if is_art:
+            want = joint_requirements.get(e["name"], "closed")
+            entry["joint_state"] = {
+                j["name"]: (round(_joint_open(j), 4) if want == "open" else float(j.get("closed", 0.0)))
+                for j in info["articulated_joints"]
+            }
+        out_objs.append(entry)
+    order = {e["name"]: i for i, e in enumerate(proposal["objects"])}
+    out_objs.sort(key=lambda o: order[o["name"]])
+    return {
+        "name": proposal["task_name"],
+        "instruction": proposal["description"],
+        "robot": {"name": robot.get("name", "ur10e_shadow"), "base_pos": list(robot.get("base_pos", [-0.5, 0, 0]))},
+        "objects": out_objs,
+    }
+
+
+__all__ = ["FAMILIES", "build_proposal", "expand_instruction", "place_scene", "propose"]

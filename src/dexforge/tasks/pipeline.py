@@ -1,0 +1,262 @@
+"""End-to-end generation: propose -> configure (3 candidates) -> render-and-refine -> decompose -> write.
+
+Run directory (DESIGN.md contract)::
+
+    DIR/config.yaml            what was run
+    DIR/transcript.jsonl       every model exchange of every task
+    DIR/metrics.json           pass rates before/after refinement, seconds per task, per-task rows
+    DIR/<task_name>/task.yaml  scene + stages
+    DIR/<task_name>/proposal.json, configure.json, refine.json, transcript.jsonl, summary.json
+    DIR/<task_name>/renders/round_<k>/<camera>.png
+
+``summary.json`` is written last: a task directory that has it is finished, and ``resume`` skips it.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from dexforge.scene.config import SceneConfig
+from dexforge.tasks.configure import configure_scene, robot_context
+from dexforge.tasks.decompose import decompose
+from dexforge.tasks.errors import TaskGenError
+from dexforge.tasks.library import library_context
+from dexforge.tasks.proposal import Proposal
+from dexforge.tasks.propose import propose_from_instruction, propose_task
+from dexforge.tasks.refine import MAX_REFINE, refine_scene
+from dexforge.utils.io import append_jsonl, atomic_write_json, atomic_write_text
+
+
+@dataclass
+class GenerateOptions:
+    """Options of ``dexforge generate``."""
+
+    out: Path
+    """Run directory."""
+    num: int = 1
+    """Number of tasks."""
+    instruction: str | None = None
+    """Human instruction (every task then expands it, with a different seed)."""
+    seed: int = 0
+    llm: str | None = None
+    """Backend spec (``heuristic`` default)."""
+    max_refine: int = MAX_REFINE
+    """Largest number of critique rounds per task."""
+    robot: str = "ur10e_shadow"
+    resume: bool = False
+    render: bool = True
+    """False skips the PNG renders (tests/benchmarks of the checks only)."""
+
+
+@dataclass
+class TaskOutcome:
+    index: int
+    task_dir: str
+    task_name: str
+    passed_before: bool
+    passed_after: bool
+    rounds: int
+    seconds: float
+    description: str = ""
+    error: str | None = None
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass
+class RunSummary:
+    out: Path
+    tasks: list[TaskOutcome] = field(default_factory=list)
+
+    def metrics(self) -> dict:
+        ok = [t for t in self.tasks if t.error is None]
+        n = len(self.tasks)
+        return {
+            "num_tasks": n,
+            "num_failed_generation": n - len(ok),
+            "frac_pass_before_refine": round(sum(t.passed_before for t in ok) / n, 4) if n else 0.0,
+            "frac_pass_after_refine": round(sum(t.passed_after for t in ok) / n, 4) if n else 0.0,
+            "mean_rounds": round(sum(t.rounds for t in ok) / max(len(ok), 1), 3),
+            "seconds_per_task": round(sum(t.seconds for t in self.tasks) / max(n, 1), 3),
+            "tasks": [t.to_dict() for t in self.tasks],
+        }
+
+
+def _unique_dir(out: Path, name: str, taken: set[str]) -> Path:
+    cand, k = name, 2
+    while cand in taken or (out / cand / "summary.json").exists():
+        cand, k = f"{name}_{k}", k + 1
+    return out / cand
+
+
+def write_task(task_dir: Path, cfg: SceneConfig) -> Path:
+    from dexforge.scene.io import save_scene
+
+    return save_scene(cfg, task_dir / "task.yaml")
+
+
+def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dict], used: list[dict],
+                 taken: set[str]) -> TaskOutcome:
+    t0 = time.perf_counter()
+    robot = robot_context(opts.robot)
+    seed = opts.seed * 100003 + index
+    if opts.instruction:
+        proposal = propose_from_instruction(client, opts.instruction, library=library, robot=robot, seed=seed)
+    else:
+        proposal = propose_task(client, library=library, robot=robot, seed=seed, used=used)
+    task_dir = _unique_dir(opts.out, proposal.task_name, taken)
+    taken.add(task_dir.name)
+    task_dir.mkdir(parents=True, exist_ok=True)
+    client.set_transcript(task_dir / "transcript.jsonl")
+    atomic_write_json(task_dir / "proposal.json", proposal.model_dump(mode="json"))
+    by_id = {o["id"]: o for o in library}
+    objects = {o.asset: by_id[o.asset] for o in proposal.objects}
+    cfg, selection = configure_scene(client, proposal, objects=objects, robot=robot, seed=seed)
+    atomic_write_json(task_dir / "configure.json", selection)
+    cfg = cfg.model_copy(update={"name": task_dir.name, "instruction": proposal.description})
+    result = refine_scene(client, cfg, task_description=proposal.description,
+                          joint_requirements=selection["joint_requirements"],
+                          renders_dir=task_dir / "renders" if opts.render else None, max_rounds=opts.max_refine)
+    atomic_write_json(task_dir / "refine.json", result.to_dict())
+    stages = decompose(client, proposal, result.config, objects=objects, robot=robot)
+    final = result.config.model_copy(update={"stages": stages})
+    write_task(task_dir, final)
+    out = TaskOutcome(index=index, task_dir=task_dir.name, task_name=proposal.task_name,
+                      passed_before=result.passed_before, passed_after=result.passed_after,
+                      rounds=len(result.rounds), seconds=round(time.perf_counter() - t0, 3),
+                      description=proposal.description)
+    atomic_write_json(task_dir / "summary.json", {**out.to_dict(), "template": proposal.template,
+                                                  "assets": [o.asset for o in proposal.objects]})
+    return out
+
+
+def _append_transcript(run_dir: Path, task_dir: Path) -> None:
+    src = task_dir / "transcript.jsonl"
+    if not src.exists():
+        return
+    for line in src.read_text(encoding="utf-8").splitlines():
+        if not line.strip():
+            continue
+        row = json.loads(line)
+        row["task"] = task_dir.name
+        row["images"] = [f"{task_dir.name}/{p}" for p in row.get("images", [])]
+        append_jsonl(run_dir / "transcript.jsonl", row)
+
+
+def _load_finished(out: Path) -> dict[int, tuple[TaskOutcome, dict]]:
+    done = {}
+    for s in sorted(out.glob("*/summary.json")):
+        d = json.loads(s.read_text(encoding="utf-8"))
+        extra = {"template": d.pop("template", ""), "assets": d.pop("assets", [])}
+        t = TaskOutcome(**{k: d[k] for k in TaskOutcome.__dataclass_fields__ if k in d})
+        done[t.index] = (t, extra)
+    return done
+
+
+def generate_tasks(opts: GenerateOptions, *, client=None, on_task=None) -> RunSummary:
+    """Generate ``opts.num`` tasks under ``opts.out`` (resuming finished ones when ``opts.resume``)."""
+    from dexforge.fm import get_client
+
+    out = Path(opts.out)
+    if out.exists() and any(out.glob("*/summary.json")) and not opts.resume:
+        raise TaskGenError(f"{out} already holds generated tasks; pass --resume to continue that run or choose "
+                           "another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_doc = {"command": "generate", "num": opts.num, "instruction": opts.instruction, "seed": opts.seed,
+               "llm": opts.llm or "heuristic", "max_refine": opts.max_refine, "robot": opts.robot,
+               "render": opts.render}
+    atomic_write_text(out / "config.yaml", yaml.safe_dump(cfg_doc, sort_keys=False))
+    client = client or get_client(opts.llm)
+    library = library_context()
+    finished = _load_finished(out) if opts.resume else {}
+    summary = RunSummary(out=out)
+    used = [{"template": e["template"], "assets": e["assets"], "task_name": t.task_name, "description": t.description}
+            for t, e in finished.values()]
+    taken = {t.task_dir for t, _ in finished.values()}
+    for i in range(opts.num):
+        if i in finished:
+            summary.tasks.append(finished[i][0])
+            continue
+        t0 = time.perf_counter()
+        try:
+            outcome = generate_one(client, i, opts, library=library, used=used, taken=taken)
+        except TaskGenError as exc:
+            outcome = TaskOutcome(index=i, task_dir="", task_name="", passed_before=False, passed_after=False,
+                                  rounds=0, seconds=round(time.perf_counter() - t0, 3), error=str(exc))
+        summary.tasks.append(outcome)
+        if outcome.task_dir:
+            _append_transcript(out, out / outcome.task_dir)
+            s = json.loads((out / outcome.task_dir / "summary.json").read_text(encoding="utf-8"))
+            used.append({"template": s.get("template", ""), "assets": s.get("assets", []),
+                         "task_name": outcome.task_name, "description": outcome.description})
+        summary.tasks.sort(key=lambda t: t.index)
+        atomic_write_json(out / "metrics.json", {**summary.metrics(), "usage": client.usage_totals})
+        if on_task is not None:
+            on_task(outcome)
+    client.set_transcript(None)
+    atomic_write_json(out / "metrics.json", {**summary.metrics(), "usage": client.usage_totals})
+    return summary
+
+
+def load_task(task_dir: Path) -> tuple[SceneConfig, Proposal | None]:
+    from dexforge.scene.io import load_scene
+
+    cfg = load_scene(task_dir / "task.yaml")
+    p = task_dir / "proposal.json"
+    prop = Proposal.model_validate(json.loads(p.read_text(encoding="utf-8"))) if p.exists() else None
+    return cfg, prop
+
+
+def joint_requirements_for(cfg: SceneConfig, proposal: Proposal | None) -> dict[str, str]:
+    """From the proposal's steps, else from stage instructions ('open the cabinet door' -> closed)."""
+    from dexforge.assets.objects import OBJECTS
+
+    art = {o.name for o in cfg.objects if o.asset in OBJECTS and OBJECTS.get(o.asset).info.joints}
+    if proposal is not None:
+        return {k: v for k, v in proposal.joint_requirements().items() if k in art}
+    req: dict[str, str] = {}
+    for st in cfg.stages:
+        words = st.instruction.lower()
+        for name in art:
+            if name.replace("_", " ") in words or name in words:
+                if any(w in words for w in ("open", "pull")):
+                    req.setdefault(name, "closed")
+                elif any(w in words for w in ("close", "shut", "push")):
+                    req.setdefault(name, "open")
+    return req
+
+
+def refine_task_dir(task_dir: str | Path, *, llm: str | None = None, max_refine: int = MAX_REFINE,
+                    client=None, render: bool = True) -> dict:
+    """``dexforge refine``: re-run the loop on TASK_DIR/task.yaml; keep the original as task.orig.yaml."""
+    from dexforge.fm import get_client
+
+    task_dir = Path(task_dir)
+    if not (task_dir / "task.yaml").is_file():
+        raise TaskGenError(f"{task_dir} has no task.yaml (expected a directory written by `dexforge generate`)")
+    cfg, prop = load_task(task_dir)
+    client = client or get_client(llm, transcript=task_dir / "transcript.jsonl")
+    original = (task_dir / "task.yaml").read_text(encoding="utf-8")
+    if not (task_dir / "task.orig.yaml").exists():
+        atomic_write_text(task_dir / "task.orig.yaml", original)
+    req = joint_requirements_for(cfg, prop)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    renders = task_dir / "renders" / f"refine_{stamp}" if render else None
+    desc = prop.description if prop else (cfg.instruction or cfg.name)
+    result = refine_scene(client, cfg, task_description=desc, joint_requirements=req, renders_dir=renders,
+                          max_rounds=max_refine)
+    final = result.config.model_copy(update={"stages": cfg.stages})
+    write_task(task_dir, final)
+    record = {**result.to_dict(), "renders": str(renders.relative_to(task_dir)) if renders else None,
+              "joint_requirements": req}
+    hist = task_dir / "refine.json"
+    prev = json.loads(hist.read_text(encoding="utf-8")) if hist.exists() else {}
+    runs = prev.get("reruns", []) + [record]
+    atomic_write_json(hist, {**prev, "reruns": runs} if prev else {**record, "reruns": [record]})
+    return record
