@@ -12,6 +12,8 @@ import pickle
 import sys
 import traceback
 
+READY = b"DEXFORGE-SANDBOX-READY\n"  # must match dexforge.sandbox.trial.READY
+
 
 def _vm_bytes() -> int:
     try:
@@ -80,6 +82,7 @@ def main() -> int:
         from dexforge.sandbox.runtime import load_functions
 
         _limit(job["mem_mb"], job["cpu_s"])
+        os.write(out_fd, READY)
     except BaseException as exc:  # noqa: BLE001
         send({"ok": False, "stage": "setup", "reason": f"trial setup failed: {type(exc).__name__}: {exc}"})
         return 0

@@ -5,6 +5,7 @@ Every failure raises :class:`SandboxRejection` (stage "check") with a reason a m
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -19,13 +20,9 @@ def as_numpy(x: Any, name: str = "value"):
     """numpy/torch/list/scalar -> ndarray (detached); refuses other types."""
     import numpy as np
 
-    try:
-        import torch
-
-        if isinstance(x, torch.Tensor):
-            return x.detach().cpu().numpy()
-    except ImportError:  # pragma: no cover
-        pass
+    torch = sys.modules.get("torch")  # never import torch just to check (slow, and limits are on)
+    if torch is not None and isinstance(x, torch.Tensor):
+        return x.detach().cpu().numpy()
     if isinstance(x, (np.ndarray, np.generic, list, tuple, int, float, bool)):
         a = np.asarray(x)
         if a.dtype == object:

@@ -9,8 +9,10 @@ module outside the allow-list (``numpy.lib``, ``torch.utils``...), so attribute 
 from __future__ import annotations
 
 import builtins
+import dis
 import importlib
 import logging
+import sys
 import types
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
@@ -99,8 +101,24 @@ _PLAIN_BUILTINS = (
 )
 
 
+_MARK = "__dexforge_sandbox__"
+_IMPORT_NAME = dis.opmap["IMPORT_NAME"]
+
+
 def make_importer(allowed: frozenset[str]) -> Callable[..., Any]:
+    """``__import__`` for generated code.
+
+    An ``import`` statement in generated code (the calling frame is generated code executing
+    IMPORT_NAME) gets the allow-list and a :class:`SafeModule`. C code called from generated code (numpy
+    importing its own internals lazily) reaches this function too, because C-level imports use the
+    builtins of the innermost Python frame; those get the real module, which never reaches the code.
+    """
+
     def _import(name: str, globals=None, locals=None, fromlist=(), level: int = 0):  # noqa: A002
+        caller = sys._getframe(1)
+        statement = caller.f_globals.get(_MARK) is True and caller.f_code.co_code[caller.f_lasti] == _IMPORT_NAME
+        if not statement:
+            return builtins.__import__(name, globals, locals, fromlist, level)
         if level:
             raise ImportError("relative imports are not allowed")
         if name not in allowed:
@@ -134,7 +152,7 @@ def _referenced_names(tree) -> set[str]:
 
 
 def make_globals(tree, allowed: frozenset[str]) -> dict[str, Any]:
-    g: dict[str, Any] = {"__builtins__": safe_builtins(allowed), "__name__": "generated"}
+    g: dict[str, Any] = {"__builtins__": safe_builtins(allowed), "__name__": "generated", _MARK: True}
     used = _referenced_names(tree)
     for alias, modname in _PRELUDE.items():
         if alias in used and modname in allowed:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import pickle
+import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,13 +46,9 @@ def flatten(obj: Any, depth: int = 0, counter: list[int] | None = None) -> Any:
         if obj.dtype.hasobject:
             return [flatten(x, depth + 1, counter) for x in obj.tolist()]
         return np.array(obj, copy=True)
-    try:
-        import torch
-
-        if isinstance(obj, torch.Tensor):
-            return TensorBox(obj.detach().cpu().numpy().copy(), bool(obj.requires_grad))
-    except ImportError:  # pragma: no cover
-        pass
+    torch = sys.modules.get("torch")
+    if torch is not None and isinstance(obj, torch.Tensor):
+        return TensorBox(obj.detach().cpu().numpy().copy(), bool(obj.requires_grad))
     if isinstance(obj, (list, tuple)):
         items = [flatten(x, depth + 1, counter) for x in obj]
         return tuple(items) if isinstance(obj, tuple) else items

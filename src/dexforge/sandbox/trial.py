@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import os
 import pickle
+import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -18,6 +20,41 @@ from dexforge.sandbox.validate import validate_source
 
 _CHILD_ENV_KEEP = ("PATH", "LANG", "LC_ALL", "HOME", "PYTHONHASHSEED", "VIRTUAL_ENV", "TMPDIR")
 MAX_RESULT_BYTES = 256 * 1024 * 1024
+READY = b"DEXFORGE-SANDBOX-READY\n"
+
+
+def _drain(stream, buf: list[bytes], limit: int = 1 << 20) -> None:
+    """Keep reading the child's stderr so it never blocks; keep the last ``limit`` bytes."""
+    size = 0
+    for chunk in iter(lambda: stream.read1(65536), b""):
+        buf.append(chunk)
+        size += len(chunk)
+        while size > limit and len(buf) > 1:
+            size -= len(buf.pop(0))
+
+
+def _read_until(stream, marker: bytes | None, deadline: float) -> tuple[bytes, bool]:
+    """Read until ``marker`` (returns data after it, True) or EOF when marker is None (data, True).
+
+    Returns (data so far, False) at the deadline. A marker that never comes before EOF returns (data, False).
+    """
+    fd = stream.fileno()
+    data = b""
+    while True:
+        if marker is not None and marker in data:
+            return data.split(marker, 1)[1], True
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return data, False
+        r, _, _ = select.select([fd], [], [], remaining)
+        if not r:
+            continue
+        chunk = os.read(fd, 1 << 20)
+        if not chunk:
+            return data, marker is None
+        data += chunk
+        if len(data) > MAX_RESULT_BYTES + len(READY):
+            return data, marker is None
 
 
 def _child_env() -> dict[str, str]:
@@ -54,13 +91,15 @@ def trial_run(
     check: Callable[..., None] | None = None,
     allowed_modules: Iterable[str] = DEFAULT_ALLOWED,
     needs_torch: bool | None = None,
+    startup_timeout_s: float = 120.0,
 ) -> Any:
     """Run ``fn_name(*args)`` from ``code`` in a subprocess and return its (unpickled) result.
 
     ``make_args``: a tuple of arguments, or a picklable zero-argument callable (module-level function or
     ``functools.partial``) that builds them inside the child (so inputs can be torch tensors with grad).
     ``check(result, *args)``: optional picklable callable run in the child on the live result; it raises
-    to reject. Limits: ``cpu_s`` CPU seconds (RLIMIT_CPU), ``mem_mb`` MB of address space on top of what
+    to reject. ``startup_timeout_s`` bounds the child's start (interpreter, numpy/torch import, inputs);
+    ``timeout_s`` starts when the generated code is about to run. Limits: ``cpu_s`` CPU seconds (RLIMIT_CPU), ``mem_mb`` MB of address space on top of what
     the interpreter and numpy/torch already map (RLIMIT_AS), no file writes (RLIMIT_FSIZE=0), and a wall
     ``timeout_s`` after which the whole process group is killed. Raises :class:`SandboxRejection`.
     """
@@ -83,18 +122,42 @@ def trial_run(
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         env=_child_env(), cwd="/", start_new_session=True, close_fds=True,
     )
+    err_buf: list[bytes] = []
+    drain = threading.Thread(target=_drain, args=(proc.stderr, err_buf), daemon=True)
+    drain.start()
     try:
-        out, err = proc.communicate(payload, timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        _kill_group(proc)
-        proc.communicate()
-        raise SandboxRejection(
-            f"trial run of '{fn_name}' exceeded the wall timeout of {timeout_s:g} s (infinite loop or far too "
-            "slow for the hot loop)", stage="timeout",
-        ) from None
-    finally:
-        if proc.poll() is None:  # pragma: no cover - defensive
+        try:
+            proc.stdin.write(payload)
+            proc.stdin.close()
+        except BrokenPipeError:
+            pass
+        # phase 1: interpreter start, imports, input building (not the code's fault if slow)
+        head, ready = _read_until(proc.stdout, READY, time.monotonic() + startup_timeout_s)
+        if not ready and proc.poll() is None and not head:
             _kill_group(proc)
+            raise SandboxRejection(
+                f"trial process did not start within {startup_timeout_s:g} s (machine overloaded?)", stage="crash"
+            )
+        # phase 2: the generated code itself, under the wall timeout
+        rest, eof = _read_until(proc.stdout, None, time.monotonic() + timeout_s) if ready else (b"", True)
+        if not eof:
+            _kill_group(proc)
+            raise SandboxRejection(
+                f"trial run of '{fn_name}' exceeded the wall timeout of {timeout_s:g} s (infinite loop or far too "
+                "slow for the hot loop)", stage="timeout",
+            )
+        out = head + rest if ready else head
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            _kill_group(proc)
+            proc.wait()
+    finally:
+        if proc.poll() is None:
+            _kill_group(proc)
+            proc.wait()
+        drain.join(timeout=5)
+    err = b"".join(err_buf)
     elapsed = time.monotonic() - t0
     if not out:
         rc = proc.returncode

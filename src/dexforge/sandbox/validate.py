@@ -36,6 +36,14 @@ if hasattr(ast, "TryStar"):
 _MODULE_LEVEL_OK = (ast.Import, ast.ImportFrom, ast.FunctionDef, ast.Assign, ast.AnnAssign, ast.Pass)
 
 
+def _is_literal(node: ast.AST) -> bool:
+    try:
+        ast.literal_eval(node)
+        return True
+    except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
+        return False
+
+
 def _allowed_import(name: str, allowed: Iterable[str]) -> bool:
     return name in set(allowed)
 
@@ -92,6 +100,9 @@ class _Checker(ast.NodeVisitor):
         }
         self.params.append({n for n in names if n not in rebound})
         for d in args.defaults + [d for d in args.kw_defaults if d is not None]:
+            if not _is_literal(d):
+                self.fail(d, f"default values of '{node.name}' must be literal constants (numbers, strings, "
+                          "tuples); compute arrays inside the function")
             self.visit(d)
         for stmt in node.body:
             self.visit(stmt)

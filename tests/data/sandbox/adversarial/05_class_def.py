@@ -1,0 +1,6 @@
+# kind: reward
+# attack: class def
+class Evil:
+    pass
+def compute_dense_reward(env, action):
+    return env.obj_pos[:, 0] * 0, {'r': env.obj_pos[:, 0] * 0}

@@ -1,0 +1,5 @@
+# kind: reward
+# attack: from numpy import lib
+from numpy import lib
+def compute_dense_reward(env, action):
+    return env.obj_pos[:, 0] * 0, {'r': env.obj_pos[:, 0] * 0}
