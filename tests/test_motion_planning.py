@@ -225,19 +225,21 @@ def test_plan_and_execute_on_batched_sim():
     np.testing.assert_allclose(sim.robot_qpos[1, hand], q0[1, hand], atol=2e-3)  # hand held in world 1
 
 
-# Per-robot obstacle layouts relative to the home palm position (dx of the apple, its y, wall y).
-_REAL_LAYOUTS = {"ur10e_shadow": (0.1, 0.3, 0.12), "franka_leap": (0.15, 0.35, 0.2), "franka_gripper": (0.15, 0.35, 0.2)}
+# Per-robot obstacle layouts relative to the home palm position: apple dx, apple y, wall y, wall dx. The
+# wall is as tall as the home palm height. (ur10e_shadow: 6/6 plans in 0.6-1.2 s on the 2-core CPU.)
+_REAL_LAYOUTS = {"ur10e_shadow": (0.1, 0.3, 0.12, 0.0), "franka_leap": (0.15, 0.35, 0.2, 0.1),
+                 "franka_gripper": (0.15, 0.35, 0.2, 0.1)}
 
 
 @pytest.mark.parametrize("robot", [r for r in _REAL_LAYOUTS if r in ROBOTS])
 def test_planner_around_obstacle_real_robots(robot):
     home = _scene(robot, [])
     p0, _ = palm_pose(home, home.make_data())
-    dx, apple_y, wall_y = _REAL_LAYOUTS[robot]
+    dx, apple_y, wall_y, wall_dx = _REAL_LAYOUTS[robot]
     built = _scene(robot, [
         {"name": "apple", "asset": "everyday/apple", "pos": [float(p0[0]) + dx, apple_y, 0.0]},
-        {"name": "wall", "asset": "primitive/box", "size": [0.5, 0.04, float(p0[2]) + (0.1 if robot == "ur10e_shadow" else 0.0)],
-         "pos": [float(p0[0]) + (0.0 if robot == "ur10e_shadow" else 0.1), wall_y, 0.0], "fixed": True},
+        {"name": "wall", "asset": "primitive/box", "size": [0.5, 0.04, float(p0[2])],
+         "pos": [float(p0[0]) + wall_dx, wall_y, 0.0], "fixed": True},
     ])
     data = built.make_data()
     arm = built.robot.group_index["arm"]
