@@ -59,6 +59,18 @@ def test_determinism_same_seed_and_thread_independence():
     assert np.array_equal(a.get_state(), b.get_state())
 
 
+def test_per_world_seeds_are_independent():
+    cfg = _scene(_robot("leap"), randomization=RandomizationConfig(object_pos=0.03, robot_qpos=0.02))
+    a = BatchSim.from_scene(cfg, 2, nthread=1)
+    b = BatchSim.from_scene(cfg, 2, nthread=1)
+    a.reset(seed=[11, 12])
+    b.reset(seed=[11, 99])
+    sa, sb = a.get_state(), b.get_state()
+    assert np.array_equal(sa[0], sb[0]) and not np.array_equal(sa[1], sb[1])
+    with pytest.raises(ValueError, match="one seed per world"):
+        a.reset(seed=[1, 2, 3])
+
+
 def test_reset_subset_leaves_other_worlds_untouched():
     cfg = _scene(_robot("leap"), randomization=RandomizationConfig(object_pos=0.02, robot_qpos=0.01))
     a = BatchSim.from_scene(cfg, 4, seed=3, nthread=2)

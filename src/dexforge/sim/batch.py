@@ -110,8 +110,7 @@ class BatchSim:
         self._frozen = np.zeros(layout.num_joints, dtype=bool)
         self.randomization = randomization or RandomizationConfig()
         self._randomizer = Randomizer(b, self.model, layout, self.randomization)
-        self._seed = int(seed)
-        self._rngs = _world_rngs(self._seed, self.num_envs)
+        self._rngs = _world_rngs(seed, self.num_envs)
         self.episode_step = np.zeros(self.num_envs, dtype=np.int64)  # [N] control steps since reset
         self._ik = None
         self._cache: dict[str, np.ndarray] = {}
@@ -229,15 +228,15 @@ class BatchSim:
 
     # ------------------------------------------------------------------------------------------- reset
 
-    def reset(self, ids=None, seed: int | None = None) -> np.ndarray:
+    def reset(self, ids=None, seed: int | list[int] | None = None) -> np.ndarray:
         """Reset worlds ``ids`` (None = all; indices or a bool mask) to the initial state plus randomization.
 
-        ``seed`` re-seeds the per-world generators of every world first (as gymnasium's ``reset(seed=)``).
+        ``seed`` re-seeds the per-world generators first (as gymnasium's ``reset(seed=)``): an int seeds
+        every world (world i gets the i-th child of the seed sequence); a list of N ints seeds each world.
         Returns the reset world indices.
         """
         if seed is not None:
-            self._seed = int(seed)
-            self._rngs = _world_rngs(self._seed, self.num_envs)
+            self._rngs = _world_rngs(seed, self.num_envs)
         ids = _normalize_ids(ids, self.num_envs)
         if len(ids) == 0:
             return ids
@@ -534,8 +533,14 @@ def _as_slice(ix: np.ndarray):
     return ix
 
 
-def _world_rngs(seed: int, n: int) -> list[np.random.Generator]:
-    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
+def _world_rngs(seed, n: int) -> list[np.random.Generator]:
+    """One generator per world: children of ``SeedSequence(seed)``, or ``default_rng(seed[i])`` for a list."""
+    if isinstance(seed, int | np.integer):
+        return [np.random.default_rng(s) for s in np.random.SeedSequence(int(seed)).spawn(n)]
+    seeds = [int(s) for s in seed]
+    if len(seeds) != n:
+        raise ValueError(f"need one seed per world ({n}); got {len(seeds)}")
+    return [np.random.default_rng(s) for s in seeds]
 
 
 def _normalize_ids(ids, n: int) -> np.ndarray:

@@ -65,17 +65,17 @@ class DexforgeVectorEnv(VectorEnv):
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         ids = None if options is None else options.get("reset_mask")
         if seed is not None:
-            self.single_action_space.seed(seed)
-            self.action_space.seed(seed)
+            first = seed if isinstance(seed, int) else int(seed[0])
+            self.single_action_space.seed(first)
+            self.action_space.seed(first)
         self.sim.reset(ids, seed=seed)
         return observe(self.sim, self.obs_extra_fn), {}
 
-    def step(self, actions):
-        a = np.asarray(actions, dtype=float).reshape(self.num_envs, -1)
-        self.sim.step(a)
+    def _outcome(self, a: np.ndarray):
+        """Reward [N], terminated [N], truncated [N] and info after a step with actions ``a``."""
         reward = np.zeros(self.num_envs)
         info: dict[str, Any] = {}
         if self.reward_fn is not None:
@@ -91,6 +91,12 @@ class DexforgeVectorEnv(VectorEnv):
             info["success"], info["fail"] = success, fail
             terminated = success | fail
         truncated = (self.sim.episode_step >= self.episode_steps) & ~terminated
+        return reward, terminated, truncated, info
+
+    def step(self, actions):
+        a = np.asarray(actions, dtype=float).reshape(self.num_envs, -1)
+        self.sim.step(a)
+        reward, terminated, truncated, info = self._outcome(a)
         obs = observe(self.sim, self.obs_extra_fn)
         done = terminated | truncated
         if done.any():
@@ -98,7 +104,7 @@ class DexforgeVectorEnv(VectorEnv):
             info["_final_obs"] = done.copy()
             self.sim.reset(np.flatnonzero(done))
             obs[done] = observe(self.sim, self.obs_extra_fn)[done]
-        return obs, reward.astype(np.float64), terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
 
 class DexforgeEnv(gym.Env):
@@ -106,14 +112,26 @@ class DexforgeEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, sim: BatchSim | None = None, *, scene=None, episode_steps: int | None = None, **kwargs):
+    def __init__(
+        self,
+        sim: BatchSim | None = None,
+        *,
+        scene=None,
+        episode_steps: int | None = None,
+        reward_fn: RewardFn | None = None,
+        evaluate_fn: EvaluateFn | None = None,
+        obs_extra_fn: ObsExtraFn | None = None,
+        **kwargs,
+    ):
         if sim is None:
             if scene is None:
                 raise ValueError("DexforgeEnv needs a scene (SceneConfig, YAML path or built scene) or a BatchSim")
             sim = BatchSim.from_scene(scene, 1, **kwargs)
         if sim.num_envs != 1:
             raise ValueError("DexforgeEnv wraps a BatchSim with num_envs == 1; use DexforgeVectorEnv for more")
-        self._vec = DexforgeVectorEnv(sim, episode_steps=episode_steps)
+        self._vec = DexforgeVectorEnv(
+            sim, episode_steps=episode_steps, reward_fn=reward_fn, evaluate_fn=evaluate_fn, obs_extra_fn=obs_extra_fn
+        )
         self.sim = sim
         self.observation_space = self._vec.single_observation_space
         self.action_space = self._vec.single_action_space
@@ -126,9 +144,10 @@ class DexforgeEnv(gym.Env):
     def step(self, action):
         a = np.asarray(action, dtype=float).reshape(1, -1)
         self.sim.step(a)
-        obs = observe(self.sim)[0]
-        truncated = bool(self.sim.episode_step[0] >= self._vec.episode_steps)
-        return obs, 0.0, False, truncated, {}
+        reward, terminated, truncated, info = self._vec._outcome(a)
+        obs = observe(self.sim, self._vec.obs_extra_fn)[0]
+        info = {k: (v[0] if isinstance(v, np.ndarray) and v.shape[:1] == (1,) else v) for k, v in info.items()}
+        return obs, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
 
 def _door_env(**kwargs) -> DexforgeEnv:
