@@ -17,10 +17,12 @@ def sim(
     models: str = typer.Option("adroit_door,franka_leap_cube", help="Comma-separated: adroit_door, franka_leap_cube."),
     reps: int = typer.Option(3, help="Interleaved repetitions (best is kept)."),
     worlds_steps: int = typer.Option(4096, help="Env steps per measurement, summed over worlds."),
+    alternatives: bool = typer.Option(False, help="Also compare stepping back-ends at N=64 (physics only)."),
 ):
     """Env steps/s of the batched API vs raw mujoco.rollout vs gymnasium-robotics' AdroitHandDoor-v1."""
     from dexforge.errors import ConfigError
     from dexforge.sim.bench import MODELS, BenchConfig, format_table, machine, run
+    from dexforge.sim.bench import alternatives as compare_backends
 
     ms = tuple(m.strip() for m in models.split(",") if m.strip())
     bad = [m for m in ms if m not in MODELS]
@@ -33,11 +35,17 @@ def sim(
     cfg = BenchConfig(num_envs=ns, threads=threads, models=ms, reps=reps, worlds_steps=worlds_steps)
     log = None if json_out else (lambda row: typer.echo(str(row), err=True))
     rows = run(cfg, log=log)
+    alt = [compare_backends(m, 64, threads, reps=reps) for m in ms] if alternatives else None
     if json_out:
-        echo_json({"machine": machine(), "rows": rows})
+        out = {"machine": machine(), "rows": rows}
+        if alt is not None:
+            out["alternatives"] = alt
+        echo_json(out)
     else:
         typer.echo(machine())
         typer.echo(format_table(rows))
+        for a in alt or []:
+            typer.echo(str(a))
 
 
 def register(app: typer.Typer) -> None:

@@ -171,6 +171,72 @@ def run(cfg: BenchConfig | None = None, log=None) -> list[dict]:
     return rows
 
 
+def alternatives(name: str = "adroit_door", n: int = 64, threads: int = 2, steps: int = 40, reps: int = 3) -> dict:
+    """Env steps/s of the stepping back-ends considered for ``BatchSim`` (physics only, no readback).
+
+    ``batch_persistent_vel`` (what BatchSim uses: ``mujoco.batch.Batch``, one MjData per world, poses
+    recomputed at the new state), ``batch_shared``, ``rollout_per_step`` (``mujoco.rollout`` once per
+    control step carrying the state) and ``python_loop`` (``mj_step`` over N MjData in Python, 1 thread).
+    """
+    import mujoco.batch
+
+    sim = _make_sim(name, n, threads)
+    model, state0 = _raw_model(sim)
+    fs = sim.frame_skip
+    ctrl = np.broadcast_to(sim.layout.init_ctrl, (n, fs, model.nu)).copy()
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    vel = int(mujoco.mjtStage.mjSTAGE_VEL)
+
+    def batch_run(persistent: bool, stage: int):
+        b = mujoco.batch.Batch(model, n, nthread=threads, persistent=persistent)
+        b.reset()
+
+        def f():
+            for _ in range(steps):
+                b.step(nstep=fs, stage=stage)
+
+        return f
+
+    def rollout_run():
+        roll = mujoco.rollout.Rollout(nthread=threads)
+        datas = [mujoco.MjData(model) for _ in range(threads)]
+
+        def f():
+            st = np.ascontiguousarray(np.broadcast_to(state0, (n, state0.size)))
+            for _ in range(steps):
+                out, _ = roll.rollout(model, datas, st, ctrl)
+                st = out[:, -1]
+
+        return f
+
+    def loop_run():
+        datas = [mujoco.MjData(model) for _ in range(n)]
+        for d in datas:
+            mujoco.mj_setState(model, d, state0, spec)
+
+        def f():
+            for _ in range(steps):
+                for d in datas:
+                    for _ in range(fs):
+                        mujoco.mj_step(model, d)
+
+        return f
+
+    runs = {
+        "batch_persistent_vel": batch_run(True, vel),
+        "batch_shared": batch_run(False, 0),
+        "rollout_per_step": rollout_run(),
+        "python_loop": loop_run(),
+    }
+    best = dict.fromkeys(runs, np.inf)
+    for _ in range(reps):
+        for k, f in runs.items():
+            t0 = time.perf_counter()
+            f()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return {"model": name, "num_envs": n, "threads": threads, **{k: round(n * steps / v, 1) for k, v in best.items()}}
+
+
 def format_table(rows: list[dict]) -> str:
     """A Markdown table of benchmark rows."""
     keys = ["model", "num_envs", "threads", "dexforge_sps", "rollout_sps", "gymnasium_sps", "ratio_rollout", "ratio_gymnasium"]
