@@ -1,0 +1,101 @@
+"""``dexforge diffuse demos|train|eval``: DexHandDiff planning on Adroit / Shadow-hand tasks."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    sub = typer.Typer(help="Diffusion planning (DexHandDiff): demonstrations, training, evaluation.",
+                      no_args_is_help=True)
+
+    @sub.command("demos")
+    def demos(env: str = typer.Option("door", help="door|hammer|pen|relocate|block"),
+              out: Path = typer.Option(..., help="output directory (demos.npz, metrics.json)"),
+              episodes: int = typer.Option(40, help="scripted episodes to run"),
+              seed: int = typer.Option(0),
+              keep_failures: bool = typer.Option(False, help="keep unsuccessful episodes too"),
+              minari: str = typer.Option("", help="load a local Minari dataset id instead (e.g. D4RL/door/expert-v2)"),
+              json_out: bool = typer.Option(False, "--json")):
+        """Collect demonstrations for the training-distribution goal (door: scripted 90° opening)."""
+        from dexforge.cli._common import echo_json
+        from dexforge.diffusion.data import collect_door_demos, load_minari
+        from dexforge.errors import ConfigError
+        from dexforge.utils.io import atomic_write_json
+
+        t0 = time.time()
+        if minari:
+            ds = load_minari(minari, env)
+            stats = {"source": ds.source, "episodes": len(ds.lengths)}
+        elif env == "door":
+            ds, stats = collect_door_demos(episodes, seed=seed, keep_failures=keep_failures)
+        else:
+            raise ConfigError(f"no scripted demonstrator for '{env}' yet; pass --minari <local dataset id>", path="--env")
+        out.mkdir(parents=True, exist_ok=True)
+        ds.save(out / "demos.npz")
+        stats.update({"env": env, "kept": int(len(ds.lengths)), "wall_s": time.time() - t0})
+        atomic_write_json(out / "metrics.json", stats)
+        atomic_write_json(out / "config.yaml", {"command": "diffuse demos", "env": env, "episodes": episodes, "seed": seed})
+        echo_json(stats) if json_out else typer.echo(f"{stats['kept']} demos -> {out / 'demos.npz'}  {stats}")
+
+    @sub.command("train")
+    def train(data: Path = typer.Option(..., help="directory holding demos.npz"),
+              out: Path = typer.Option(..., help="run directory"),
+              steps: int = typer.Option(1500, help="gradient steps per diffusion model"),
+              dyn_steps: int = typer.Option(1500, help="gradient steps for dynamics/inverse models"),
+              horizon: int = typer.Option(0, help="planning horizon (0: 32 for door, 16 otherwise)"),
+              dim: int = typer.Option(32, help="U-Net base width"),
+              json_out: bool = typer.Option(False, "--json")):
+        """Train the dynamics model and the diffusion models (joint, state-only, action-only)."""
+        from dexforge.cli._common import echo_json
+        from dexforge.diffusion.data import TrajectoryDataset
+        from dexforge.diffusion.train import TrainConfig, train_all
+        from dexforge.utils.io import atomic_write_json
+
+        ds = TrajectoryDataset.load(data)
+        cfg = TrainConfig(horizon=horizon or (32 if ds.env == "door" else 16), steps=steps, dyn_steps=dyn_steps, dim=dim)
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(out / "config.yaml", {"command": "diffuse train", "data": str(data), **cfg.__dict__})
+        bundle = train_all(ds, cfg, out=out, log=(lambda m: None) if json_out else typer.echo)
+        atomic_write_json(out / "metrics.json", bundle["stats"])
+        echo_json(bundle["stats"]) if json_out else typer.echo(f"saved {out / 'model.pt'}")
+
+    @sub.command("eval")
+    def evaluate_cmd(run: Path = typer.Argument(..., help="run directory from `diffuse train`"),
+                     task: str = typer.Option("door-open-30"),
+                     method: str = typer.Option("ours", help="ours|diffuser-inpaint|diffuser-guided|decision-diffuser|diffusion-policy"),
+                     seeds: int = typer.Option(5), tries: int = typer.Option(1),
+                     scheduler: str = typer.Option("dpmsolver++"), steps: int = typer.Option(8),
+                     guidance: str = typer.Option("hand", help="hand|model (model-written through fm + sandbox)"),
+                     llm: str = typer.Option("", help="fm backend spec for --guidance model"),
+                     json_out: bool = typer.Option(False, "--json")):
+        """Receding-horizon evaluation; prints {task, method, success_rate, ghost_l2, control_hz, episodes}."""
+        from dexforge.cli._common import echo_json
+        from dexforge.diffusion.envs import get_task
+        from dexforge.diffusion.evaluate import evaluate
+        from dexforge.diffusion.planner import PlanConfig, Planner
+        from dexforge.utils.io import atomic_write_json, atomic_write_text
+
+        spec = get_task(task)
+        planner = Planner.from_run(run, method, cfg=PlanConfig(scheduler=scheduler, steps=steps))
+        if guidance == "model" and method == "ours":
+            from dexforge.diffusion.codegen import generate_guidance
+            from dexforge.fm import get_client
+
+            client = get_client(llm or None, transcript=run / "transcript.jsonl")
+            gen = generate_guidance(client, spec, planner.ad)
+            planner.guidance_fn = gen.fn
+            atomic_write_text(run / f"guidance_{task}.py", gen.code)
+        res = evaluate(planner, spec, seeds=seeds, tries=tries)
+        res["guidance"] = guidance
+        atomic_write_json(run / f"eval_{task}_{method}.json", res)
+        if json_out:
+            echo_json(res)
+        else:
+            typer.echo(f"{task} {method}: success {res['success_rate']:.2f}, ghost {res['ghost_l2']}, "
+                       f"{res['control_hz']:.1f} Hz over {res['episodes']} episodes")
+
+    app.add_typer(sub, name="diffuse")

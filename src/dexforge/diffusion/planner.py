@@ -1,0 +1,196 @@
+"""Sampling: DexHandDiff (joint state-action, guided) and the four baselines, with diffusers schedulers.
+
+Guidance is applied to the model's x0 estimate at each denoising step (x0 ← x0 − λ∇E(x0), then the
+noise estimate is recomputed), which works with DDPM, DDIM and DPM-Solver++ alike. s_0 is inpainted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from dexforge.diffusion.envs import LAYOUTS, TaskSpec
+from dexforge.diffusion.guidance import (
+    GuidanceWeights,
+    contact_guidance,
+    inhand_guidance,
+    naive_goal_guidance,
+)
+from dexforge.diffusion.model import DynamicsModel, InverseDynamics, TemporalUnet
+from dexforge.diffusion.train import Normalizer
+from dexforge.errors import ConfigError
+
+METHODS = ("ours", "diffuser-inpaint", "diffuser-guided", "decision-diffuser", "diffusion-policy")
+
+
+@dataclass
+class PlanConfig:
+    """Sampling settings."""
+
+    scheduler: str = "dpmsolver++"
+    """ddpm | ddim | dpmsolver++."""
+    steps: int = 8
+    """Denoising steps at inference."""
+    samples: int = 4
+    """Candidates per plan for guided methods (lowest energy wins)."""
+    guide_scale: float = 0.5
+    """Step size λ of the x0 guidance update."""
+    guide_iters: int = 2
+    """Gradient steps on x0 per denoising step."""
+    cfg_weight: float = 1.5
+    """Classifier-free guidance weight ω (Decision Diffuser / Diffusion Policy)."""
+
+
+def make_scheduler(name: str, n_train: int, steps: int):
+    from dexforge.errors import require
+
+    diffusers = require("diffusers", "diffusion")
+    kw = dict(num_train_timesteps=n_train, beta_schedule="squaredcos_cap_v2")
+    if name == "ddpm":
+        s = diffusers.DDPMScheduler(clip_sample=False, **kw)
+    elif name == "ddim":
+        s = diffusers.DDIMScheduler(clip_sample=False, **kw)
+    elif name in ("dpmsolver++", "dpm"):
+        s = diffusers.DPMSolverMultistepScheduler(algorithm_type="dpmsolver++", solver_order=2, **kw)
+    else:
+        raise ConfigError(f"unknown scheduler '{name}'; use ddpm, ddim or dpmsolver++", path="scheduler")
+    s.set_timesteps(steps)
+    return s
+
+
+class Planner:
+    """Loads a trained bundle and plans for one method."""
+
+    def __init__(self, bundle: dict, method: str = "ours", cfg: PlanConfig | None = None,
+                 weights: GuidanceWeights | None = None, guidance_fn=None):
+        if method not in METHODS:
+            raise ConfigError(f"unknown method '{method}'; choose one of: {', '.join(METHODS)}", path="--method")
+        self.method, self.cfg = method, cfg or PlanConfig()
+        self.env = bundle["env"]
+        self.layout = LAYOUTS[self.env]
+        tc = bundle["config"]
+        self.H, self.n_train = tc["horizon"], tc["diffusion_steps"]
+        sd, ad = bundle["state_dim"], bundle["action_dim"]
+        self.sd, self.ad = sd, ad
+        self.snorm = Normalizer(bundle["snorm"]["mean"], bundle["snorm"]["std"])
+        self.dyn = DynamicsModel(sd, ad)
+        self.dyn.load_state_dict(bundle["dyn"])
+        self.inv = InverseDynamics(sd, ad)
+        self.inv.load_state_dict(bundle["inv"])
+        for m in (self.dyn, self.inv):
+            m.eval().requires_grad_(False)
+        kind = {"ours": "joint", "diffusion-policy": "action"}.get(method, "state")
+        if kind not in bundle["models"]:
+            raise ConfigError(f"the run has no '{kind}' model needed by method '{method}'; retrain with it", path="RUN")
+        dim, mults = tc["dim"], tuple(tc["mults"])
+        shapes = {"joint": (ad + sd, 0), "state": (sd, 1), "action": (ad, sd + 1)}[kind]
+        self.net = TemporalUnet(shapes[0], dim, mults, cond_dim=shapes[1])
+        self.net.load_state_dict(bundle["models"][kind])
+        self.net.eval().requires_grad_(False)
+        self.kind = kind
+        self.weights = weights or GuidanceWeights()
+        self.guidance_fn = guidance_fn
+        self.params = int(sum(p.numel() for p in self.net.parameters()))
+
+    @classmethod
+    def from_run(cls, run: str | Path, method: str = "ours", **kw) -> Planner:
+        path = Path(run) / "model.pt"
+        if not path.exists():
+            raise ConfigError(f"no trained model at {path}; run `dexforge diffuse train` first", path="RUN")
+        return cls(torch.load(path, weights_only=False), method, **kw)
+
+    # -- energies -------------------------------------------------------------------------------
+    def _dyn_env_units(self, s, a):
+        sn = self.snorm.norm(s)
+        return self.snorm.unnorm(self.dyn(sn, a))
+
+    def context(self, task: TaskSpec) -> dict:
+        L = self.layout
+        return {"goal": task.goal, "goal_idx": L.goal_idx[0], "palm": L.palm, "contact": L.contact,
+                "obj_idx": list(L.obj) + list(L.goal_idx), "hand": L.hand, "weights": self.weights,
+                "dynamics": self._dyn_env_units, "state_std": self.snorm.std, "task": task.name}
+
+    def energy_fn(self):
+        if self.method == "ours":
+            if self.guidance_fn is not None:
+                return self.guidance_fn
+            return contact_guidance if self.layout.palm is not None else inhand_guidance
+        if self.method == "diffuser-guided":
+            return naive_goal_guidance
+        return None
+
+    def _split(self, x):  # x normalized [B, H, D] -> env-unit dict
+        if self.kind == "joint":
+            return {"actions": x[..., : self.ad], "states": self.snorm.unnorm(x[..., self.ad :])}
+        return {"actions": None, "states": self.snorm.unnorm(x)}
+
+    # -- sampling -------------------------------------------------------------------------------
+    @torch.no_grad()
+    def plan(self, state: np.ndarray, task: TaskSpec, generator: torch.Generator | None = None):
+        """Plan from ``state`` [S]. Returns (actions [H, A] normalized or None, states [H, S] or None)."""
+        cfg = self.cfg
+        s0n = self.snorm.norm(torch.as_tensor(state, dtype=torch.float32))  # [S]
+        gi = self.layout.goal_idx[0]
+        gdiff = torch.tensor([[task.goal - float(state[gi])]], dtype=torch.float32)
+        efn = self.energy_fn()
+        B = cfg.samples if efn is not None else 1
+        D = {"joint": self.ad + self.sd, "state": self.sd, "action": self.ad}[self.kind]
+        cond = None
+        if self.kind == "state" and self.method == "decision-diffuser":
+            cond = gdiff.expand(B, 1)
+        if self.kind == "action":
+            cond = torch.cat([s0n[None], gdiff], -1).expand(B, -1)
+        sched = make_scheduler(cfg.scheduler, self.n_train, cfg.steps)
+        x = torch.randn((B, self.H, D), generator=generator)
+        ctx = self.context(task)
+        goal_n = (task.goal - self.snorm.mean[gi]) / self.snorm.std[gi]
+
+        def inpaint(x):
+            if self.kind == "joint":
+                x[:, 0, self.ad :] = s0n
+            elif self.kind == "state":
+                x[:, 0] = s0n
+                if self.method == "diffuser-inpaint":
+                    x[:, -1, gi] = goal_n
+            return x
+
+        x = inpaint(x)
+        acp = sched.alphas_cumprod
+        for t in sched.timesteps:
+            eps = self.net(x, t, cond)
+            if cond is not None and self.method in ("decision-diffuser", "diffusion-policy") and cfg.cfg_weight != 1.0:
+                eps_u = self.net(x, t, None)
+                eps = eps_u + cfg.cfg_weight * (eps - eps_u)
+            if efn is not None:
+                ab = acp[int(t)].float()
+                x0 = (x - (1 - ab).sqrt() * eps) / ab.sqrt()
+                with torch.enable_grad():
+                    for _ in range(cfg.guide_iters):
+                        x0 = x0.detach().requires_grad_(True)
+                        e = efn(self._split(x0), ctx).sum()
+                        (g,) = torch.autograd.grad(e, x0)
+                        gn = g.flatten(1).norm(dim=1).clamp(min=1.0)[:, None, None]
+                        x0 = x0 - cfg.guide_scale * g / gn
+                x0 = inpaint(x0.detach())
+                eps = (x - ab.sqrt() * x0) / (1 - ab).sqrt()
+            x = sched.step(eps, t, x).prev_sample
+            x = inpaint(x)
+        if efn is not None and B > 1:
+            e = efn(self._split(x), ctx)
+            x = x[int(torch.argmin(e))][None]
+        x = x[0]
+        if self.kind == "joint":
+            return x[:, : self.ad].clamp(-1, 1).numpy(), self.snorm.unnorm(x[:, self.ad :]).numpy()
+        if self.kind == "state":
+            return None, self.snorm.unnorm(x).numpy()
+        return x.clamp(-1, 1).numpy(), None
+
+    @torch.no_grad()
+    def inverse_action(self, state: np.ndarray, next_state: np.ndarray) -> np.ndarray:
+        """a = I(s, s') for state-only methods, normalized action [A]."""
+        s = self.snorm.norm(torch.as_tensor(state, dtype=torch.float32))
+        sn = self.snorm.norm(torch.as_tensor(next_state, dtype=torch.float32))
+        return self.inv(s[None], sn[None])[0].numpy()
