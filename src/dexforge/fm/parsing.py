@@ -165,7 +165,7 @@ def extract_json(text: str) -> Any:
     raise ValueError(str(last_err) if last_err else "no JSON object found in the reply")
 
 
-_YAML_KEY_RE = re.compile(r"^(---\s*$|[A-Za-z_][\w\- ]*:(\s|$)|- )")
+_YAML_KEY_RE = re.compile(r"^(---\s*$|[A-Za-z_][\w\-]*:(\s|$)|- )")
 
 
 def extract_yaml(text: str) -> Any:

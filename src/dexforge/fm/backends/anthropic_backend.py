@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import os
 
 from dexforge.errors import MissingExtraError
@@ -30,6 +31,7 @@ class AnthropicBackend:
         self.options = options or BackendOptions()
         sdk = _sdk()
         self._sdk = sdk
+        self._temp_ok: bool | None = None
         self.base_url = self.options.base_url or os.environ.get("ANTHROPIC_BASE_URL") or "https://api.anthropic.com"
         key = self.options.api_key or os.environ.get("ANTHROPIC_API_KEY") or "not-set"
         self._client = sdk.Anthropic(
@@ -58,9 +60,18 @@ class AnthropicBackend:
         }
         if system:
             out["system"] = system
-        if req.temperature is not None:
+        if req.temperature is not None and self._accepts_temperature():
             out["temperature"] = min(MAX_TEMPERATURE, max(0.0, float(req.temperature)))
         return out
+
+    def _accepts_temperature(self) -> bool:
+        """Recent SDK releases dropped sampling parameters from ``messages.create``; send it only if accepted."""
+        if self._temp_ok is None:
+            try:
+                self._temp_ok = "temperature" in inspect.signature(self._client.messages.create).parameters
+            except (TypeError, ValueError):  # pragma: no cover
+                self._temp_ok = False
+        return self._temp_ok
 
     def complete(self, req: FMRequest, images: list[EncodedImage]) -> RawReply:
         try:
