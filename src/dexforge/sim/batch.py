@@ -166,14 +166,14 @@ class BatchSim:
 
     def set_control_mode(self, mode: str, action_type: str | None = None) -> None:
         """Switch control mode: joints outside the mode freeze at their current value in every world."""
-        self._free = free_joints(self.layout, mode)
-        self.control = ControlSpec(
-            mode=mode,
-            action_type=action_type or self.control.action_type,  # type: ignore[arg-type]
-            delta_scale=self.control.delta_scale,
-        )
-        if self.control.action_type == "ee_delta" and len(self.layout.groups.get("arm", [])) == 0:
+        free = free_joints(self.layout, mode)
+        action_type = action_type or self.control.action_type
+        if action_type not in ("delta", "absolute", "ee_delta"):
+            raise ConfigError(f"unknown action type '{action_type}' (delta, absolute, ee_delta)", "action_type")
+        if action_type == "ee_delta" and len(self.layout.groups.get("arm", [])) == 0:
             raise ConfigError("ee_delta control needs a robot with an 'arm' joint group", "action_type")
+        self._free = free
+        self.control = ControlSpec(mode=mode, action_type=action_type, delta_scale=self.control.delta_scale)  # type: ignore[arg-type]
         frozen = np.ones(self.layout.num_joints, dtype=bool)
         frozen[self._free] = False
         self._frozen = frozen
@@ -507,8 +507,9 @@ class BatchSim:
         pose = self.ee_pose
         sol = self._ik.solve_delta(self._qpos.copy(), pose, a[:, :3] * self._ik.pos_scale, a[:, 3:6] * self._ik.rot_scale)
         rng = self.layout.joint_range
-        free_arm = np.asarray([j for j in arm if not self._frozen[j]], dtype=np.int64)
-        pos_in_arm = np.searchsorted(arm, free_arm)
+        arm_list = [int(j) for j in arm]
+        free_arm = np.asarray([j for j in arm_list if not self._frozen[j]], dtype=np.int64)
+        pos_in_arm = np.asarray([arm_list.index(int(j)) for j in free_arm], dtype=np.int64)
         self.targets[:, free_arm] = np.clip(sol[:, pos_in_arm], rng[free_arm, 0], rng[free_arm, 1])
         if len(hand):
             t = self.targets[:, hand] + np.clip(a[:, 6:], -1, 1) * self.control.delta_scale

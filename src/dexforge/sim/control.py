@@ -20,7 +20,7 @@ from dexforge.errors import ConfigError
 from dexforge.scene.config import CONTROL_MODES
 from dexforge.sim.layout import SimLayout
 
-ActionType = Literal["delta", "absolute"]
+ActionType = Literal["delta", "absolute", "ee_delta"]
 
 MODE_GROUPS: dict[str, tuple[str, ...]] = {
     "arm": ("arm",),
@@ -40,7 +40,8 @@ class ControlSpec:
     mode: str = "both"
     """Control mode: one of ``arm``, ``hand``, ``both``, ``three_finger``, ``arm_two_finger``, ``lift_inspire``."""
     action_type: ActionType = "delta"
-    """``delta`` (target increments) or ``absolute`` (targets over the joint range)."""
+    """``delta`` (target increments), ``absolute`` (targets over the joint range) or ``ee_delta`` (palm delta
+    pose by IK on the arm, then deltas for the free hand joints)."""
     delta_scale: float = 0.05
     """Target increment per control step at action 1 (rad or m)."""
 
