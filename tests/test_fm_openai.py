@@ -3,17 +3,12 @@
 from __future__ import annotations
 
 import socket
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from fm_server import ChatServer  # noqa: E402
-
-from dexforge.fm import (  # noqa: E402
+from dexforge.fm import (
     BackendOptions,
     FMAuthError,
     FMConnectionError,
@@ -22,6 +17,7 @@ from dexforge.fm import (  # noqa: E402
     RetryPolicy,
     get_client,
 )
+from fm_server import ChatServer  # tests/ is on sys.path under pytest's default import mode
 
 FAST = RetryPolicy(max_retries=3, base_delay_s=0.01, max_delay_s=0.5)
 
