@@ -192,8 +192,11 @@ class BatchSim:
         dofs = self.layout.dof_adr
         base = self.model.dof_armature[dofs]
         self._armature[np.ix_(ids, dofs)] = base + FREEZE_ARMATURE * self._frozen
-        if set_const:
-            self.batch.set_const(None if len(ids) == self.num_envs else ids.astype(np.int32))
+        if set_const:  # outside reset: recompute constants and stages so the next step sees the equalities
+            sel = None if len(ids) == self.num_envs else ids.astype(np.int32)
+            self.batch.set_const(sel)
+            self.batch.forward(sel, stage=_VEL)
+            self._cache.clear()
         self._write_ctrl()
 
     def set_joint_targets(self, targets: np.ndarray) -> None:
