@@ -46,10 +46,13 @@ def test_determinism_same_seed_and_thread_independence():
     a = BatchSim.from_scene(cfg, 4, seed=7, nthread=2)
     b = BatchSim.from_scene(cfg, 4, seed=7, nthread=2)
     c = BatchSim.from_scene(cfg, 4, seed=7, nthread=1)
-    for s in (a, b, c):
+    shared = BatchSim.from_scene(cfg, 4, seed=7, nthread=2, persistent=False)
+    for s in (a, b, c, shared):
         _run(s, 15)
     assert np.array_equal(a.get_state(), b.get_state())
     assert np.array_equal(a.get_state(), c.get_state())
+    assert np.array_equal(a.get_state(), shared.get_state())
+    assert np.array_equal(a.fingertip_pose, shared.fingertip_pose)
     d = BatchSim.from_scene(cfg, 4, seed=8, nthread=2)
     _run(d, 15)
     assert not np.array_equal(a.get_state(), d.get_state())

@@ -48,7 +48,10 @@ def default_threads() -> int:
 class BatchSim:
     """N parallel worlds of one scene. Arrays are ``[num_envs, ...]`` numpy; see ``docs/env_api.md``.
 
-    Build with :meth:`from_scene` (a scene config, YAML path or built scene) or :meth:`from_spec`.
+    Build with :meth:`from_scene` (a scene config, YAML path or built scene) or :meth:`adroit_door`, or
+    directly from a spec, its compiled model and a :class:`SimLayout`. ``persistent=True`` keeps one MjData
+    per world (the recomputed position stage then costs nothing); False shares one MjData per thread
+    (less memory, the position stage is recomputed after each control step).
     """
 
     def __init__(
@@ -64,6 +67,7 @@ class BatchSim:
         control: ControlSpec | None = None,
         randomization: RandomizationConfig | None = None,
         scene: Any = None,
+        persistent: bool = True,
     ):
         if num_envs < 1:
             raise ConfigError("must be >= 1", "num_envs")
@@ -76,7 +80,7 @@ class BatchSim:
         self.frame_skip = int(frame_skip)
         self.model, self.sensors = instrument(spec, model, layout)
         self.nthread = int(nthread if nthread is not None else default_threads())
-        self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=self.nthread, persistent=True)
+        self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=self.nthread, persistent=persistent)
         b = self.batch
         # state views (writes are the worlds' state at their next call)
         self._qpos = b.bind("qpos")  # [N, nq]
