@@ -224,7 +224,7 @@ def alternatives(name: str = "adroit_door", n: int = 64, threads: int = 2, steps
 
     runs = {
         "batch_persistent_vel": batch_run(True, vel),
-        "batch_shared": batch_run(False, 0),
+        "batch_shared_vel": batch_run(False, vel),
         "rollout_per_step": rollout_run(),
         "python_loop": loop_run(),
     }
