@@ -140,7 +140,13 @@ def _pass_b(cfg: SceneConfig, report: SceneReport, keepout) -> list[Directive]:
         on_table = not (fp.fixed and fp.height > pl.FLOOR_HEIGHT_M)
         xy = pl.nearest_free_spot(fp, ws, placed, on_table=on_table)
         if xy is None:
-            continue
+            # no admissible spot: at least back away from what it penetrates (the robot: away from the base)
+            pen = next((c for c in report.failures if c.object == o.name and c.name == "penetration"), None)
+            if pen is None:
+                continue
+            away = fp.xy - ws.base[:2]
+            away /= max(np.linalg.norm(away), 1e-9)
+            xy = fp.xy + away * (max(pen.data.get("partners", {}).values(), default=0.0) + 0.03)
         d = xy - fp.xy
         if abs(d[0]) > 1e-3:
             out.append(Directive(o.name, "move_x", _round(d[0])))
@@ -196,6 +202,19 @@ def critique(cfg: SceneConfig, report: SceneReport, joint_requirements: dict[str
     if b:
         out += b
         cur = apply_directives(cur, b)
+        rep = run_checks(cur, joint_requirements=req, settle=False)
+    for step in (0.05, 0.1, 0.15):  # still touching the robot: back away from the base in growing steps
+        stuck = [c.object for c in rep.failures if c.name == "penetration" and "robot" in c.data.get("partners", {})]
+        if not stuck:
+            break
+        extra = []
+        for name in stuck:
+            box = np.asarray(rep.boxes[name])
+            away = (box[:2] + box[3:5]) / 2 - np.asarray(cfg.robot.base_pos[:2])
+            away /= max(np.linalg.norm(away), 1e-9)
+            extra += [Directive(name, "move_x", _round(away[0] * step)), Directive(name, "move_y", _round(away[1] * step))]
+        out += extra
+        cur = apply_directives(cur, extra)
         rep = run_checks(cur, joint_requirements=req, settle=False)
     stable_only = any(c.name == "stable" for c in report.failures)
     settled = run_checks(cur, joint_requirements=req, settle=True) if stable_only and not rep.failures else None

@@ -6,7 +6,7 @@ Grammar (one directive per line; ``#`` starts a comment; a leading bullet ``-``/
     <object> scale <factor>                      # multiply the object's current scale by factor (> 0)
     <object> move_x|move_y|move_z <metres>       # translate along a world axis
     <object> rotate_x|rotate_y|rotate_z <deg>    # rotate about a world axis through the object's origin
-    <object> open [<joint>]                      # set an articulated joint (all if omitted) to fully open
+    <object> open [<joint>]                      # set an articulated joint (all if omitted) to open (70%)
     <object> close [<joint>]                     # set an articulated joint (all if omitted) to closed
 
 Units may follow the number (``m``, ``deg``, ``°``). ``none`` / ``no correction needed`` mean no directive.
@@ -201,9 +201,15 @@ def apply_directives(cfg: SceneConfig, directives: list[Directive]) -> SceneConf
     return new
 
 
+OPEN_FRACTION = 0.7
+"""'open' sets a joint this far (fraction of its range) from closed: clearly open, but a door does not
+swing all the way into the workspace."""
+
+
 def joint_target(joint, op: str) -> float:
-    """The value meaning closed (``op='close'``) or fully open (``'open'``) for a JointInfo."""
+    """The value meaning closed (``op='close'``) or open (``'open'``, :data:`OPEN_FRACTION`) for a JointInfo."""
     lo, hi = joint.range
     if op == "close":
         return float(joint.closed)
-    return float(hi if abs(hi - joint.closed) >= abs(lo - joint.closed) else lo)
+    far = hi if abs(hi - joint.closed) >= abs(lo - joint.closed) else lo
+    return float(round(joint.closed + OPEN_FRACTION * (far - joint.closed), 6))

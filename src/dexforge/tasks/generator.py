@@ -130,10 +130,10 @@ def build_proposal(fam: Family, objs: tuple[dict, ...], rng: np.random.Generator
     fmt = {"a": words(objs[0]), "b": words(objs[1]) if len(objs) > 1 else "",
            "part": part_word(objs[-1]) if fam.id in ("open", "close", "store_in", "press") else ""}
     k = int(rng.integers(len(fam.phrasings))) if phrasing is None else phrasing % len(fam.phrasings)
+    env = environment_for(objs)
     description = fam.phrasings[k].format(**fmt)
     steps = family_steps(fam, names, objs)
     roles = [r for r, _ in fam.roles] + (["context"] if context_obj else [])
-    env = environment_for(objs)
     n_steps = len(steps)
     obj_entries = []
     for o, n, role in zip(all_objs, names, roles, strict=True):
@@ -169,42 +169,64 @@ def build_proposal(fam: Family, objs: tuple[dict, ...], rng: np.random.Generator
 # ------------------------------------------------------------------------------------------- proposals
 
 
-def _novelty_pick(cands, used: list[dict], rng: np.random.Generator):
+_WORD_RE = re.compile(r"[a-z]+")
+_FUNCTION_WORDS = {"the", "a", "an", "of", "to", "it", "its", "and", "on", "in", "by", "so", "as", "with", "into",
+                   "from", "over", "upon", "that", "is", "be", "then", "this", "was", "next"}
+
+
+def content_words(text: str) -> set[str]:
+    return {w for w in _WORD_RE.findall(text.lower()) if w not in _FUNCTION_WORDS}
+
+
+def lexical_overlap(text: str, previous: list[set[str]]) -> float:
+    """Mean Jaccard overlap of ``text``'s content words with earlier descriptions (0 = all new words)."""
+    if not previous:
+        return 0.0
+    w = content_words(text)
+    return float(np.mean([len(w & p) / max(len(w | p), 1) for p in previous]))
+
+
+def _novelty_pick(cands, used: list[dict], rng: np.random.Generator, explore: float = 0.0):
     fam_count: dict[str, int] = {}
     asset_count: dict[str, int] = {}
     seen = set()
     for u in used:
         fam_count[u.get("template", "")] = fam_count.get(u.get("template", ""), 0) + 1
-        for a in u.get("assets", []):
+        for a in u.get("assets", [])[:2]:  # role objects (a trailing context object matters less)
             asset_count[a] = asset_count.get(a, 0) + 1
         seen.add((u.get("template", ""), tuple(sorted(u.get("assets", [])))))
     best, best_score = None, -math.inf
     for fam, objs in cands:
         ids = [o["id"] for o in objs]
-        score = -3.0 * fam_count.get(fam.id, 0) - 1.0 * sum(asset_count.get(i, 0) for i in ids)
+        score = -3.0 * fam_count.get(fam.id, 0) - 4.0 * sum(asset_count.get(i, 0) for i in ids)
         if (fam.id, tuple(sorted(ids))) in seen:
             score -= 50.0
-        score += float(rng.uniform(0, 2.0))
+        score += float(rng.uniform(0, 2.0 + explore))
         if score > best_score:
             best, best_score = (fam, objs), score
     return best
 
 
 def propose(objects: list[dict], *, seed: int, used: list[dict] | None = None,
-            avoid_assets: set[str] | None = None) -> dict:
+            avoid_assets: set[str] | None = None, explore: float = 0.0) -> dict:
     """One proposal that is novel relative to ``used`` (earlier proposals' template + assets)."""
     rng = np.random.default_rng(seed)
     pool = [o for o in objects if not avoid_assets or o["id"] not in avoid_assets]
     cands = enumerate_candidates(pool)
     if not cands:
         raise ValueError("the object library supports no task family (need graspable objects at least)")
-    fam, objs = _novelty_pick(cands, used or [], rng)
+    fam, objs = _novelty_pick(cands, used or [], rng, explore)
     ctx = None
     if rng.random() < 0.5:
         extras = [o for o in pool if small_graspable(o) and o["id"] not in {x["id"] for x in objs}]
         if extras:
             ctx = extras[int(rng.integers(len(extras)))]
-    return build_proposal(fam, objs, rng, context_obj=ctx)
+    # the phrasing whose words overlap least with the batch's earlier descriptions
+    previous = [content_words(u.get("description", "")) for u in (used or []) if u.get("description")]
+    fmt = {"a": words(objs[0]), "b": words(objs[1]) if len(objs) > 1 else "",
+           "part": part_word(objs[-1]) if fam.id in ("open", "close", "store_in", "press") else ""}
+    scores = [lexical_overlap(ph.format(**fmt), previous) + float(rng.uniform(0, 0.02)) for ph in fam.phrasings]
+    return build_proposal(fam, objs, rng, context_obj=ctx, phrasing=int(np.argmin(scores)))
 
 
 # --------------------------------------------------------------------------------- instruction expansion
@@ -340,9 +362,12 @@ ROLE_ORDER = {"articulated": 0, "container": 1, "support": 1, "manipulated": 2, 
 
 
 def _joint_open(j: dict) -> float:
+    from dexforge.tasks.directives import OPEN_FRACTION
+
     lo, hi = j["range"]
     c = j.get("closed", 0.0)
-    return float(hi if abs(hi - c) >= abs(lo - c) else lo)
+    far = hi if abs(hi - c) >= abs(lo - c) else lo
+    return float(c + OPEN_FRACTION * (far - c))
 
 
 def place_scene(proposal: dict, objects: dict[str, dict], robot: dict, table: dict, *, seed: int,

@@ -51,6 +51,10 @@ class GenerateOptions:
     resume: bool = False
     render: bool = True
     """False skips the PNG renders (tests/benchmarks of the checks only)."""
+    proposal_samples: int = 4
+    """Independent proposals drawn per task; the most novel one (vs. the batch) is kept."""
+    novelty_encoder: bool = True
+    """Measure novelty with all-MiniLM-L6-v2 when the ``text`` extra is installed (else word overlap)."""
 
 
 @dataclass
@@ -102,14 +106,15 @@ def write_task(task_dir: Path, cfg: SceneConfig) -> Path:
 
 
 def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dict], used: list[dict],
-                 taken: set[str]) -> TaskOutcome:
+                 taken: set[str], novelty=None) -> TaskOutcome:
     t0 = time.perf_counter()
     robot = robot_context(opts.robot)
     seed = opts.seed * 100003 + index
     if opts.instruction:
         proposal = propose_from_instruction(client, opts.instruction, library=library, robot=robot, seed=seed)
     else:
-        proposal = propose_task(client, library=library, robot=robot, seed=seed, used=used)
+        proposal = propose_task(client, library=library, robot=robot, seed=seed, used=used,
+                                samples=opts.proposal_samples, novelty=novelty)
     task_dir = _unique_dir(opts.out, proposal.task_name, taken)
     taken.add(task_dir.name)
     task_dir.mkdir(parents=True, exist_ok=True)
@@ -179,13 +184,20 @@ def generate_tasks(opts: GenerateOptions, *, client=None, on_task=None) -> RunSu
     used = [{"template": e["template"], "assets": e["assets"], "task_name": t.task_name, "description": t.description}
             for t, e in finished.values()]
     taken = {t.task_dir for t, _ in finished.values()}
+    novelty = None
+    if not opts.instruction and opts.proposal_samples > 1:
+        from dexforge.tasks.novelty import NoveltyScorer
+
+        novelty = NoveltyScorer(use_encoder=opts.novelty_encoder)
+        for u in used:
+            novelty.add(u["description"])
     for i in range(opts.num):
         if i in finished:
             summary.tasks.append(finished[i][0])
             continue
         t0 = time.perf_counter()
         try:
-            outcome = generate_one(client, i, opts, library=library, used=used, taken=taken)
+            outcome = generate_one(client, i, opts, library=library, used=used, taken=taken, novelty=novelty)
         except TaskGenError as exc:
             outcome = TaskOutcome(index=i, task_dir="", task_name="", passed_before=False, passed_after=False,
                                   rounds=0, seconds=round(time.perf_counter() - t0, 3), error=str(exc))
@@ -195,6 +207,8 @@ def generate_tasks(opts: GenerateOptions, *, client=None, on_task=None) -> RunSu
             s = json.loads((out / outcome.task_dir / "summary.json").read_text(encoding="utf-8"))
             used.append({"template": s.get("template", ""), "assets": s.get("assets", []),
                          "task_name": outcome.task_name, "description": outcome.description})
+            if novelty is not None:
+                novelty.add(outcome.description)
         summary.tasks.sort(key=lambda t: t.index)
         atomic_write_json(out / "metrics.json", {**summary.metrics(), "usage": client.usage_totals})
         if on_task is not None:

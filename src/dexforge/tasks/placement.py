@@ -116,8 +116,16 @@ class Workspace:
         return True
 
 
+def footprint_gap(a: Footprint, b: Footprint) -> float:
+    """Horizontal gap (m) between two footprints: boxes when either has a box, else discs."""
+    if a.half is None and b.half is None:
+        return float(np.linalg.norm(a.xy - b.xy)) - a.radius - b.radius
+    d = np.abs(a.xy - b.xy) - (a.box_half() + b.box_half())
+    return float(np.hypot(*np.maximum(d, 0.0))) if np.any(d > 0) else float(d.max())
+
+
 def clear_of(fp: Footprint, placed: list[Footprint]) -> bool:
-    return all(np.linalg.norm(fp.xy - o.xy) >= fp.radius + o.radius + fp.clearance(o) for o in placed)
+    return all(footprint_gap(fp, o) >= fp.clearance(o) for o in placed)
 
 
 def find_spot(

@@ -83,22 +83,37 @@ def robot_text(robot: dict) -> str:
 
 
 def propose_task(client, *, library: list[dict], robot: dict, seed: int, used: list[dict] | None = None,
-                 temperature: float = PROPOSE_TEMPERATURE, max_attempts: int = 3) -> Proposal:
-    """One free proposal; re-asked (naming the missing ids) until every object exists."""
+                 temperature: float = PROPOSE_TEMPERATURE, max_attempts: int = 3, samples: int = 1,
+                 novelty=None) -> Proposal:
+    """One free proposal; re-asked (naming the missing ids) until every object exists.
+
+    With ``samples > 1`` several independent proposals are drawn and the one whose description is least
+    similar to the batch so far (``novelty.similarity``) is kept.
+    """
     from dexforge.fm import FMParseError, ask_yaml
 
     used = used or []
     avoid = "; ".join(f"{u['task_name']}: {u.get('description', '')}" for u in used[-30:]) or "none"
-    result: list[Proposal] = []
-    try:
-        ask_yaml(client, "task_propose",
-                 {"object_catalog": format_library(library), "robot": robot_text(robot), "avoid_tasks": avoid,
-                  "max_steps": "5"},
-                 validate=_validator({o["id"] for o in library}, result), max_attempts=max_attempts,
-                 temperature=temperature, context={"objects": library, "seed": seed, "used": used})
-    except FMParseError as exc:
-        raise TaskGenError(f"no valid task proposal after {max_attempts} attempts: {exc.reason}") from None
-    return result[0]
+    names = {u["task_name"] for u in used}
+    found: list[tuple[float, int, Proposal]] = []
+    last_error = ""
+    for k in range(max(1, samples)):
+        result: list[Proposal] = []
+        try:
+            ask_yaml(client, "task_propose",
+                     {"object_catalog": format_library(library), "robot": robot_text(robot), "avoid_tasks": avoid,
+                      "max_steps": "5"},
+                     validate=_validator({o["id"] for o in library}, result), max_attempts=max_attempts,
+                     temperature=temperature, sample=k, context={"objects": library, "seed": seed, "used": used})
+        except FMParseError as exc:
+            last_error = exc.reason
+            continue
+        p = result[0]
+        sim = novelty.similarity(p.description) if novelty is not None else 0.0
+        found.append((sim + (1.0 if p.task_name in names else 0.0), k, p))
+    if not found:
+        raise TaskGenError(f"no valid task proposal after {max_attempts} attempts: {last_error}")
+    return min(found, key=lambda t: (t[0], t[1]))[2]
 
 
 def propose_from_instruction(client, instruction: str, *, library: list[dict], robot: dict, seed: int,

@@ -37,7 +37,9 @@ def answer_task_propose(req: FMRequest) -> str:
     ctx = _ctx(req)
     seed = int(ctx.get("seed", 0)) * 7919 + int(req.attempt) * 104729 + int(req.sample)
     avoid = set(ctx.get("unavailable", ()))
-    return _yaml_block(propose(ctx["objects"], seed=seed, used=ctx.get("used", []), avoid_assets=avoid))
+    # independent samples explore further from the greedy most-novel choice
+    return _yaml_block(propose(ctx["objects"], seed=seed, used=ctx.get("used", []), avoid_assets=avoid,
+                               explore=3.0 * int(req.sample)))
 
 
 @register_responder("task_propose_instruction")
