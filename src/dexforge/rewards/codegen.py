@@ -104,8 +104,10 @@ def record_states(sim, view: EnvView, *, steps: int = 6, seed: int = 0) -> list[
     saved = sim.get_state()
     snaps = [StateSnapshot.capture(sim)]
     rng = np.random.default_rng(seed)
+    from dexforge.learn.ppo import safe_step
+
     for _ in range(steps):
-        sim.step(rng.uniform(-1, 1, size=(sim.num_envs, sim.action_dim)))
+        safe_step(sim, rng.uniform(-1, 1, size=(sim.num_envs, sim.action_dim)))
     snaps.append(StateSnapshot.capture(sim))
     sim.set_state(saved)
     return snaps

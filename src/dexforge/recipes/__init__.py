@@ -1,0 +1,1 @@
+"""The source papers' pipelines composed from the packages (``gendexhand``: policy generation)."""

@@ -1,0 +1,403 @@
+"""GenDexHand policy generation: per-stage generated reward/success/observation code, motion planning or
+PPO per stage, chaining through stored physics states, the four ablation modes (paper Figure 4), evaluation
+and trajectory collection.
+
+Modes (:data:`MODES`):
+
+* ``no_subgoal`` -- one RL problem over the whole task (400 control steps), every joint free;
+* ``subgoals``   -- one RL problem per stage (200 steps each), every joint free;
+* ``freeze_dofs``-- one RL problem per stage with the stage's ``control_joint`` (others frozen);
+* ``motion_planning`` (default) -- motion-planning stages use the planner, RL stages as in ``freeze_dofs``.
+
+Stage k starts from the successful end states of stage k-1 (``end_states.npy``); the previous stage's success
+definition (sentence and ``evaluate`` code) is part of stage k's prompts; task success is the last stage's.
+
+Task directory layout (under ``TASK_DIR/policy/<mode>/``)::
+
+    config.yaml  metrics.json  transcript.jsonl
+    <k>_<stage>/code.json, reward.py, evaluate.py, obs_extra.py   accepted code + attempts
+    <k>_<stage>/model.zip, vecnormalize.pkl, training.json, tb/    RL stages
+    <k>_<stage>/end_states.npy, stage.json                          successful end states, counts
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dexforge.errors import ConfigError, DexforgeError
+from dexforge.learn.ppo import PPOConfig, StageEnv
+from dexforge.rewards.codegen import StageCode, StagePrompt, generate_stage_code, load_stage_functions
+from dexforge.rewards.stage_info import StageFacts, describe_stage
+from dexforge.utils.io import atomic_write_json, atomic_write_text
+
+MODES = ("no_subgoal", "subgoals", "freeze_dofs", "motion_planning")
+STAGE_STEPS = 200
+"""Control steps per subtask (GenDexHand: 200 at 20 Hz)."""
+TASK_STEPS = 400
+"""Control steps of the whole task without decomposition (GenDexHand: 400)."""
+
+
+class PolicyError(DexforgeError):
+    """Training / evaluation of a task cannot proceed (no stages, missing models, empty start pool)."""
+
+
+@dataclass
+class TrainOptions:
+    """Options of ``dexforge train`` (and the train step of ``dexforge run``)."""
+
+    mode: str = "motion_planning"
+    """One of :data:`MODES`."""
+    timesteps: int = 40_000
+    """PPO env steps per RL stage (``no_subgoal``: for its single stage, times the number of task stages)."""
+    num_envs: int = 32
+    """Parallel worlds."""
+    seed: int = 0
+    llm: str | None = None
+    """Model backend spec (``heuristic`` offline default)."""
+    max_rounds: int = 3
+    """Answers per generated function before giving up (feedback rounds)."""
+    pool_episodes: int = 64
+    """Rollouts of each trained stage that produce the next stage's start states."""
+    resume: bool = False
+    """Continue: reuse accepted code, continue PPO models and their step counts."""
+    progress: bool = True
+    """Progress bar during PPO."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    weights: dict[str, dict[str, float]] = field(default_factory=dict)
+    """Per stage name: reward term weights overriding the code's ``WEIGHTS``."""
+    ee_control: bool = True
+    """RL stages that move the arm act in palm-space deltas (``ee_delta``, IK per step) instead of joint
+    deltas: far fewer samples on this CPU; hand-only stages always use joint deltas."""
+
+
+@dataclass
+class RunStage:
+    """A stage as a mode runs it."""
+
+    name: str
+    instruction: str
+    method: str
+    control_mode: str
+    episode_steps: int
+    success_text: str
+    target: dict[str, Any] | None
+    facts: StageFacts
+
+
+def mode_stages(cfg, mode: str, sim) -> list[RunStage]:
+    """The stages ``mode`` runs for the task ``cfg`` (SceneConfig with ``stages``)."""
+    if mode not in MODES:
+        raise ConfigError(f"unknown mode '{mode}' (modes: {', '.join(MODES)})", "mode")
+    if not cfg.stages:
+        raise PolicyError("the task has no stages; generate it with `dexforge generate` (decomposition)")
+    facts = [describe_stage(st, cfg, sim=sim) for st in cfg.stages]
+    if mode == "no_subgoal":
+        last = cfg.stages[-1]
+        whole = StageFacts(**{**facts[-1].to_dict(), "actions": [f.to_dict() for f in facts], "has_target": False})
+        return [RunStage("task", cfg.instruction or "; ".join(s.instruction for s in cfg.stages), "RL", "both",
+                         TASK_STEPS, str(last.success or ""), None, whole)]
+    out = []
+    for st, f in zip(cfg.stages, facts, strict=True):
+        method = st.method if mode == "motion_planning" else "RL"
+        control = "both" if mode == "subgoals" else st.control_joint
+        if method == "RL" and mode != "motion_planning" and st.method == "motion_planning":
+            control = "both" if mode == "subgoals" else st.control_joint
+        out.append(RunStage(st.name or st.instruction, st.instruction, method, control, STAGE_STEPS,
+                            str(st.success or ""), st.target, f))
+    return out
+
+
+def _action_type(rs: RunStage, opts: TrainOptions, sim) -> str:
+    from dexforge.sim.control import free_joints
+
+    arm = set(sim.layout.groups.get("arm", np.zeros(0)).tolist())
+    moves_arm = bool(arm & set(free_joints(sim.layout, rs.control_mode).tolist()))
+    return "ee_delta" if (opts.ee_control and moves_arm and rs.method == "RL") else "delta"
+
+
+def _targets_for_pool(sim, target: dict | None, pool: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Target palm pose [M, 3], [M, 4] for each start state (the target moves with the objects)."""
+    if not target:
+        return None
+    from dexforge.control.targets import resolve_target_pose
+
+    m, n = len(pool), sim.num_envs
+    pos, quat = np.zeros((m, 3)), np.zeros((m, 4))
+    saved = sim.get_state()
+    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+    for s in range(0, m, n):
+        rows = np.arange(s, min(s + n, m))
+        sim.set_state(pool[rows], np.arange(len(rows)))
+        for j, r in enumerate(rows):
+            key = np.round(np.concatenate([sim.object_pos(o)[j] for o in sim.object_names] or [np.zeros(1)]), 3).tobytes()
+            if key not in cache:
+                cache[key] = resolve_target_pose(sim.scene, sim.world_data(j), target)
+            pos[r], quat[r] = cache[key]
+    sim.set_state(saved)
+    return pos, quat
+
+
+class TaskRunner:
+    """Runs one task directory in one mode: code generation, training, chaining, evaluation, collection."""
+
+    def __init__(self, task_dir: str | Path, opts: TrainOptions | None = None, *, client=None):
+        from dexforge.scene.io import load_scene
+        from dexforge.sim import BatchSim
+
+        self.task_dir = Path(task_dir)
+        if not (self.task_dir / "task.yaml").is_file():
+            raise PolicyError(f"{self.task_dir} has no task.yaml (expected a task directory from `dexforge generate`)")
+        self.opts = opts or TrainOptions()
+        self.cfg = load_scene(self.task_dir / "task.yaml")
+        self.out = self.task_dir / "policy" / self.opts.mode
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.sim = BatchSim.from_scene(self.cfg, self.opts.num_envs, seed=self.opts.seed)
+        self.stages = mode_stages(self.cfg, self.opts.mode, self.sim)
+        self._client = client
+        self.init_state = self.sim.get_state()[:1].copy()  # [1, S] (scene reset; randomised per world on reset)
+
+    @property
+    def client(self):
+        if self._client is None:
+            from dexforge.fm import client_for_run
+
+            self._client = client_for_run(self.out, self.opts.llm)
+        return self._client
+
+    def stage_dir(self, k: int) -> Path:
+        return self.out / f"{k:02d}_{self.stages[k].name}"
+
+    # -------------------------------------------------------------------------------------- stage env
+    def stage_env(self, k: int, pool: np.ndarray | None, fns=None) -> StageEnv:
+        rs = self.stages[k]
+        self.sim.set_control_mode(rs.control_mode, action_type=_action_type(rs, self.opts, self.sim))
+        if fns is None:
+            fns = load_stage_functions(self.load_code(k), self.opts.weights.get(rs.name))
+        targets = _targets_for_pool(self.sim, rs.target, pool) if (pool is not None and rs.target) else None
+        if targets is None and rs.target:
+            targets = _targets_for_pool(self.sim, rs.target, self.sim.get_state()[:1])
+            pool = self.sim.get_state()[:1] if pool is None else pool
+        return StageEnv(self.sim, fns, control_mode=rs.control_mode, episode_steps=rs.episode_steps,
+                        start_states=pool, targets=targets, seed=self.opts.seed + k)
+
+    def start_pool(self, k: int) -> np.ndarray | None:
+        """Start states of stage k: None (scene reset) for the first, else stage k-1's successful end states."""
+        if k == 0:
+            return None
+        p = self.stage_dir(k - 1) / "end_states.npy"
+        if not p.is_file():
+            raise PolicyError(f"stage {k - 1} ({self.stages[k - 1].name}) has no end states; train it first")
+        pool = np.load(p)
+        if len(pool) == 0:
+            raise PolicyError(f"stage {k - 1} ({self.stages[k - 1].name}) never succeeded; stage {k} has no start states")
+        return pool
+
+    # ---------------------------------------------------------------------------------------- codegen
+    def previous_success(self, k: int) -> str:
+        if k == 0:
+            return "none (first stage)"
+        prev = self.stages[k - 1]
+        kind = "motion_planning YAML" if prev.method == "motion_planning" else "evaluate.py"
+        code = ""
+        p = self.stage_dir(k - 1) / "evaluate.py"
+        if p.is_file():
+            code = "\nIts evaluate code:\n```python\n" + p.read_text() + "\n```"
+        tgt = f"\nTarget: {json.dumps(prev.target)}" if prev.target else ""
+        return f"(source type: {kind}) stage '{prev.name}': {prev.success_text}{tgt}{code}"
+
+    def load_code(self, k: int) -> StageCode:
+        p = self.stage_dir(k) / "code.json"
+        if not p.is_file():
+            raise PolicyError(f"stage {k} has no generated code yet ({p}); run `dexforge train`")
+        return StageCode(**json.loads(p.read_text()))
+
+    def generate_code(self, k: int, pool: np.ndarray | None) -> StageCode:
+        from dexforge.scene.io import dump_scene
+
+        sdir = self.stage_dir(k)
+        if self.opts.resume and (sdir / "code.json").is_file():
+            return self.load_code(k)
+        rs = self.stages[k]
+        prompt = StagePrompt(rs.name, rs.instruction, self.cfg.instruction or rs.instruction, rs.control_mode,
+                             dump_scene(self.cfg), rs.success_text, self.previous_success(k), rs.facts)
+        from dexforge.rewards.templates import render_obs, render_reward, render_success
+
+        boot = StageCode(render_reward(rs.facts), render_success(rs.facts), render_obs(rs.facts))
+        env = self.stage_env(k, pool, fns=load_stage_functions(boot))  # real start states for validation
+        code = generate_stage_code(self.client, prompt, self.sim, env.view, max_rounds=self.opts.max_rounds)
+        sdir.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(sdir / "code.json", code.to_dict())
+        for name, src in (("reward.py", code.reward), ("evaluate.py", code.success), ("obs_extra.py", code.obs)):
+            atomic_write_text(sdir / name, src)
+        return code
+
+    # ------------------------------------------------------------------------------------------ train
+    def train(self) -> dict[str, Any]:
+        """Every stage in order: code, MP execution or PPO, then the successful end states for the next."""
+        from dexforge.learn.eval import rollout_stage
+        from dexforge.learn.train import StagePolicy, train_stage
+
+        t0 = time.perf_counter()
+        rows, total_steps = [], 0
+        steps_per_stage = self.opts.timesteps * (len(self.cfg.stages) if self.opts.mode == "no_subgoal" else 1)
+        for k, rs in enumerate(self.stages):
+            sdir = self.stage_dir(k)
+            pool = self.start_pool(k)
+            code = self.generate_code(k, pool)
+            fns = load_stage_functions(code, self.opts.weights.get(rs.name))
+            env = self.stage_env(k, pool, fns)
+            row: dict[str, Any] = {"stage": rs.name, "method": rs.method, "control_mode": rs.control_mode,
+                                   "action_type": self.sim.control.action_type}
+            train_steps = 0
+            if rs.method == "RL":
+                res = train_stage(env, sdir, timesteps=steps_per_stage, cfg=self.opts.ppo, resume=self.opts.resume,
+                                  seed=self.opts.seed + k, progress=self.opts.progress,
+                                  checkpoint_every=max(steps_per_stage // 4, 1))
+                train_steps = res.new_timesteps
+                row.update(timesteps=res.timesteps, train_seconds=round(res.seconds, 1))
+            m = max(self.opts.pool_episodes, 1)
+            pool_in = self._reset_pool(m) if pool is None else pool[np.arange(m) % len(pool)]
+            env = self.stage_env(k, pool_in, fns)
+            if rs.method == "RL":
+                ro = rollout_stage(env, pool_in, policy=StagePolicy(sdir))
+            else:
+                ro = rollout_stage(env, pool_in, plan_target=rs.target)
+                row["plan_failures"] = ro.plan_failures[:3]
+            ends = ro.end_states[ro.success]
+            sdir.mkdir(parents=True, exist_ok=True)
+            np.save(sdir / "end_states.npy", ends)
+            total_steps += train_steps + ro.env_steps
+            row.update(pool_success_rate=round(ro.success_rate, 4), pool_successes=int(ro.success.sum()),
+                       env_steps=train_steps + ro.env_steps)
+            atomic_write_json(sdir / "stage.json", row)
+            rows.append(row)
+            if len(ends) == 0:
+                row["chain_broken"] = True
+                break
+        metrics = {"mode": self.opts.mode, "stages": rows, "train_env_steps": total_steps,
+                   "train_seconds": round(time.perf_counter() - t0, 1),
+                   "completed_stages": sum(1 for r in rows if r["pool_successes"] > 0), "num_stages": len(self.stages)}
+        self._update_metrics(train=metrics)
+        return metrics
+
+    # ------------------------------------------------------------------------------------------- eval
+    def chain(self, episodes: int, *, record: bool = False) -> dict[str, Any]:
+        """Run the whole chain from ``episodes`` scene resets; per-stage and task success."""
+        from dexforge.learn.eval import rollout_stage
+        from dexforge.learn.train import StagePolicy
+
+        pool = self._reset_pool(episodes)
+        alive = np.arange(episodes)  # episode id of each pool row
+        per_stage, env_steps = [], 0
+        trajs: dict[int, list[dict[str, np.ndarray]]] = {i: [] for i in range(episodes)}
+        for k, rs in enumerate(self.stages):
+            if len(pool) == 0:
+                per_stage.append({"stage": rs.name, "entered": 0, "succeeded": 0, "success_rate": 0.0})
+                continue
+            env = self.stage_env(k, pool)
+            if rs.method == "RL":
+                if not (self.stage_dir(k) / "model.zip").is_file():
+                    raise PolicyError(f"stage {k} ({rs.name}) has no trained model; run `dexforge train` first")
+                ro = rollout_stage(env, pool, policy=StagePolicy(self.stage_dir(k)), record=record)
+            else:
+                ro = rollout_stage(env, pool, plan_target=rs.target, record=record)
+            env_steps += ro.env_steps
+            per_stage.append({"stage": rs.name, "method": rs.method, "entered": int(len(pool)),
+                              "succeeded": int(ro.success.sum()), "success_rate": round(ro.success_rate, 4)})
+            if record and ro.traj is not None:
+                for r, ep in enumerate(alive):
+                    trajs[int(ep)].append(ro.traj[r])
+            pool, alive = ro.end_states[ro.success], alive[ro.success]
+        out = {"episodes": int(episodes), "success_rate": round(len(alive) / max(episodes, 1), 4),
+               "per_stage": per_stage, "env_steps": int(env_steps)}
+        if record:
+            out["_trajs"] = {int(e): trajs[int(e)] for e in alive}
+        return out
+
+    def _reset_pool(self, m: int) -> np.ndarray:
+        """``m`` scene-reset states (randomization applied per world)."""
+        n = self.sim.num_envs
+        out = []
+        for s in range(0, m, n):
+            self.sim.reset(seed=self.opts.seed + 1000 + s)
+            out.append(self.sim.get_state())
+        return np.concatenate(out)[:m]
+
+    def evaluate(self, episodes: int = 64) -> dict[str, Any]:
+        res = self.chain(episodes)
+        self._update_metrics(eval=res)
+        return res
+
+    def collect(self, n_success: int, dataset_id: str, *, max_episodes: int | None = None) -> dict[str, Any]:
+        """Chain rollouts until ``n_success`` successful whole-task episodes; export them as a Minari dataset."""
+        import gymnasium as gym
+
+        from dexforge.learn.datasets import EpisodeRecord, export_minari
+
+        episodes: list[EpisodeRecord] = []
+        env_steps, tried = 0, 0
+        limit = max_episodes or max(4 * n_success, self.sim.num_envs)
+        batch = max(self.sim.num_envs, 1)
+        while len(episodes) < n_success and tried < limit:
+            res = self.chain(batch, record=True)
+            env_steps += res["env_steps"]
+            tried += batch
+            for parts in res["_trajs"].values():
+                episodes.append(_join(parts, len(episodes)))
+                if len(episodes) >= n_success:
+                    break
+        if not episodes:
+            raise PolicyError(f"no successful episode in {tried} chained rollouts; train longer before collecting")
+        d_obs = episodes[0].observations.shape[1]
+        d_act = episodes[0].actions.shape[1]
+        lim = self.sim.robot_joint_limits
+        ds = export_minari(
+            dataset_id, episodes,
+            observation_space=gym.spaces.Box(-np.inf, np.inf, (d_obs,), np.float32),
+            action_space=gym.spaces.Box(lim[:, 0].astype(np.float32), lim[:, 1].astype(np.float32), (d_act,), np.float32),
+            task=self.cfg.instruction, env_steps=env_steps,
+            extra_metadata={"mode": self.opts.mode, "action": "joint position targets [J]", "episodes_tried": tried},
+        )
+        out = {"dataset_id": dataset_id, "episodes": len(episodes), "complete": len(episodes) >= n_success,
+               "env_steps": int(env_steps), "episodes_tried": int(tried), "total_episodes": int(ds.total_episodes)}
+        self._update_metrics(collect=out)
+        return out
+
+    def _update_metrics(self, **kw) -> None:
+        from dexforge.report import RunDir
+
+        rd = RunDir(self.out)
+        rd.write_config({"task_dir": str(self.task_dir), **_plain(asdict(self.opts))})
+        rd.update_metrics(**kw)
+
+
+def _join(parts: list[dict[str, np.ndarray]], idx: int):
+    """Concatenate per-stage trajectories of one episode into an EpisodeRecord (Minari layout)."""
+    from dexforge.learn.datasets import EpisodeRecord
+
+    obs = [parts[0]["obs"]] + [p["obs"][1:] for p in parts[1:]]
+    st = [parts[0]["states"]] + [p["states"][1:] for p in parts[1:]]
+    acts = np.concatenate([p["targets"] for p in parts if len(p["targets"])])
+    rew = np.concatenate([p["rewards"] for p in parts])
+    t = len(acts)
+    term = np.zeros(t, dtype=bool)
+    term[-1] = True
+    success = np.zeros(t + 1, dtype=bool)
+    success[-1] = True
+    return EpisodeRecord(observations=np.concatenate(obs).astype(np.float32), actions=acts.astype(np.float32),
+                         rewards=rew, terminations=term, truncations=np.zeros(t, dtype=bool),
+                         infos={"state": np.concatenate(st), "success": success}, env_id=idx, seed=None)
+
+
+def _plain(v):
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return v
