@@ -401,3 +401,147 @@ def _plain(v):
     if isinstance(v, (list, tuple)):
         return [_plain(x) for x in v]
     return v
+
+
+# ---------------------------------------------------------------------------------------- dexforge run
+
+
+@dataclass
+class RunOptions:
+    """Options of ``dexforge run``: generate -> train -> eval -> collect, with a report."""
+
+    instruction: str
+    out: Path
+    mode: str = "motion_planning"
+    timesteps: int = 30_000
+    """PPO env steps per RL stage (the default budget targets ~10 minutes on a 2-core CPU)."""
+    num_envs: int = 32
+    episodes: int = 32
+    """Evaluation episodes."""
+    collect: int = 16
+    """Successful trajectories to collect into a Minari dataset (0 skips collection)."""
+    llm: str | None = None
+    resume: bool = False
+    progress: bool = True
+    seed: int = 0
+
+
+def run_instruction(opts: RunOptions) -> dict[str, Any]:
+    """The main job: one task from ``instruction`` through to a policy, its evaluation and a dataset."""
+    from dexforge.report import RunDir
+    from dexforge.tasks.pipeline import GenerateOptions, generate_tasks
+
+    out = Path(opts.out)
+    rd = RunDir(out)
+    rd.write_config({"command": "run", **_plain({k: str(v) if isinstance(v, Path) else v for k, v in asdict(opts).items()})})
+    t0 = time.perf_counter()
+    gen_dir = out / "tasks"
+    summary = generate_tasks(GenerateOptions(out=gen_dir, instruction=opts.instruction, llm=opts.llm, seed=opts.seed,
+                                             resume=opts.resume))
+    ok = [t for t in summary.tasks if t.error is None]
+    if not ok:
+        raise PolicyError(f"task generation failed: {summary.tasks[0].error if summary.tasks else 'no task'}")
+    task_dir = gen_dir / ok[0].task_dir
+    t_gen = time.perf_counter() - t0
+    runner = TaskRunner(task_dir, TrainOptions(mode=opts.mode, timesteps=opts.timesteps, num_envs=opts.num_envs,
+                                               llm=opts.llm, resume=opts.resume, progress=opts.progress,
+                                               seed=opts.seed))
+    train = runner.train()
+    t_train = time.perf_counter() - t0 - t_gen
+    ev = runner.evaluate(opts.episodes)
+    res: dict[str, Any] = {"task_dir": str(task_dir), "generate_seconds": round(t_gen, 1),
+                           "train_seconds": round(t_train, 1), "train": train, "eval": ev}
+    if opts.collect > 0 and ev["success_rate"] > 0:
+        import os
+
+        os.environ.setdefault("MINARI_DATASETS_PATH", str((out / "datasets").resolve()))
+        ds_id = f"dexforge/{runner.cfg.name.replace('_', '-')}-{opts.mode.replace('_', '-')}-v0"
+        from dexforge.learn.datasets import datasets_root
+
+        if (datasets_root() / ds_id).exists():
+            import shutil
+
+            shutil.rmtree(datasets_root() / ds_id)
+        res["collect"] = runner.collect(opts.collect, ds_id)
+    res["seconds"] = round(time.perf_counter() - t0, 1)
+    try:
+        res["artifacts"] = write_run_report(out, runner, res)
+    except Exception as exc:  # noqa: BLE001 - a missing GL context must not lose the results
+        res["report_error"] = f"{type(exc).__name__}: {exc}"
+    rd.update_metrics(**{k: v for k, v in res.items() if k != "artifacts"})
+    return res
+
+
+def _curve_png(path: Path, series: dict[str, list[float]], title: str) -> Path:
+    """A minimal line chart (no plotting dependency): each series scaled to [0, 1] over the x range."""
+    from dexforge.render import save_png
+
+    h, w, pad = 240, 420, 20
+    img = np.full((h, w, 3), 255, np.uint8)
+    img[h - pad, pad : w - pad] = 0
+    img[pad : h - pad, pad] = 0
+    colors = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75)]
+    for c, (_, ys) in zip(colors, series.items(), strict=False):
+        y = np.asarray(ys, dtype=float)
+        if len(y) < 2 or not np.all(np.isfinite(y)):
+            continue
+        lo, hi = float(y.min()), float(y.max())
+        yn = (y - lo) / (hi - lo) if hi > lo else np.full_like(y, 0.5)
+        xs = np.linspace(pad, w - pad - 1, 400)
+        yi = np.interp(xs, np.linspace(pad, w - pad - 1, len(yn)), yn)
+        rows = (h - pad - 1 - yi * (h - 2 * pad - 2)).astype(int)
+        for dx in (0, 1):
+            img[np.clip(rows + dx, 0, h - 1), xs.astype(int)] = c
+    return save_png(path, img)
+
+
+def write_run_report(out: Path, runner: TaskRunner, res: dict[str, Any]) -> dict[str, Any]:
+    """Curves (PNG), one rollout video (MP4) and ``report.html`` in ``out``."""
+    import mujoco
+
+    from dexforge.render import RenderSettings, SceneRenderer, write_video
+    from dexforge.report.html import Section, write_report
+
+    art = out / "artifacts"
+    art.mkdir(parents=True, exist_ok=True)
+    images, videos = [], []
+    for k, rs in enumerate(runner.stages):
+        tj = runner.stage_dir(k) / "training.json"
+        if tj.is_file():
+            hist = json.loads(tj.read_text())["history"]
+            keys = sorted({key for h in hist for key in h if key.startswith("reward/") or key == "rollout/success_rate"})
+            series = {key: [h.get(key, np.nan) for h in hist] for key in keys}
+            series = {key: [v for v in vals if np.isfinite(v)] for key, vals in series.items()}
+            images.append(_curve_png(art / f"curve_{k:02d}_{rs.name}.png", series, rs.name))
+    chain = runner.chain(min(runner.sim.num_envs, 8), record=True)
+    eps = list(chain["_trajs"].values())
+    if eps:
+        states = np.concatenate([eps[0][0]["states"]] + [p["states"][1:] for p in eps[0][1:]])
+    else:  # no success: show the first stage's attempt from a reset
+        states = runner._reset_pool(1)
+    model = runner.sim.model
+    data = mujoco.MjData(model)
+    cams = [c.name for c in runner.cfg.camera_configs()]
+    frames = []
+    with SceneRenderer(model, RenderSettings(width=320, height=240)) as r:
+        for s in states[:: max(1, len(states) // 150)]:
+            mujoco.mj_setState(model, data, s, mujoco.mjtState.mjSTATE_INTEGRATION)
+            mujoco.mj_forward(model, data)
+            frames.append(r.rgb(data, cams[0]))
+    videos.append(write_video(art / "rollout.mp4", frames, fps=20))
+    ev = res["eval"]
+    sections = [
+        Section("Evaluation", text=f"success rate {ev['success_rate']:.3f} over {ev['episodes']} chained episodes",
+                table=ev["per_stage"]),
+        Section("Training", table=[{k: v for k, v in r.items() if k != "plan_failures"} for r in res["train"]["stages"]],
+                images=images),
+        Section("Rollout" + (" (successful)" if eps else " (no successful episode; first attempt)"), videos=videos),
+        Section("Generated code", links=[p for k in range(len(runner.stages))
+                                         for p in sorted(runner.stage_dir(k).glob("*.py"))]),
+    ]
+    if "collect" in res:
+        sections.append(Section("Dataset", table=[res["collect"]]))
+    rep = write_report(out / "report.html", f"dexforge run: {runner.cfg.instruction}", sections,
+                       summary={"mode": runner.opts.mode, "success_rate": ev["success_rate"],
+                                "seconds": res.get("seconds", 0.0)})
+    return {"report": str(rep), "video": str(videos[0]), "curves": [str(p) for p in images]}
