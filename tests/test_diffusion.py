@@ -22,7 +22,7 @@ from dexforge.errors import ConfigError  # noqa: E402
 @pytest.fixture(scope="module")
 def demos():
     torch.set_num_threads(1)
-    ds, stats = collect_door_demos(n_episodes=6, seed=3, keep_failures=True)
+    ds, stats = collect_door_demos(n_episodes=8, seed=3)
     return ds, stats
 
 
@@ -35,10 +35,11 @@ def bundle(demos):
 
 def test_demos_have_consistent_shapes(demos):
     ds, stats = demos
-    assert ds.states.shape[0] == ds.actions.shape[0] == len(ds.lengths) == 6
+    assert ds.states.shape[0] == ds.actions.shape[0] == len(ds.lengths) == stats["kept"] >= 4
+    assert np.all(ds.success)
     assert ds.states.shape[1] == ds.actions.shape[1] + 1
     assert ds.state_dim == LAYOUTS["door"].dim and ds.action_dim == 28
-    assert 0.0 <= stats["success_rate"] <= 1.0 and stats["attempts"] == 6
+    assert 0.0 <= stats["success_rate"] <= 1.0 and stats["attempts"] == 8
     assert np.all(np.abs(ds.actions) <= 1.0)
 
 
@@ -53,7 +54,7 @@ def test_dataset_roundtrip(tmp_path, demos):
 
 
 def test_dynamics_beats_constant_state_predictor(demos):
-    """Train T on 4 episodes, compare with s' = s on the 2 held-out ones (normalized MSE)."""
+    """Train T on all but 2 episodes, compare with s' = s on the 2 held-out ones (normalized MSE)."""
     ds, _ = demos
     torch.manual_seed(0)
     sn = Normalizer.fit(ds.states)
@@ -64,13 +65,15 @@ def test_dynamics_beats_constant_state_predictor(demos):
         s2 = np.concatenate([ds.states[i, 1 : ds.lengths[i] + 1] for i in eps])
         return sn.norm(torch.as_tensor(s)), torch.as_tensor(a), sn.norm(torch.as_tensor(s2))
 
-    s, a, s2 = trans([0, 1, 2, 3])
-    hs, ha, hs2 = trans([4, 5])
+    n = len(ds.lengths)
+    s, a, s2 = trans(range(n - 2))
+    hs, ha, hs2 = trans([n - 2, n - 1])
     dyn = DynamicsModel(ds.state_dim, ds.action_dim, hidden=128)
+    dyn.fit_scale(s, s2)
     opt = torch.optim.Adam(dyn.parameters(), lr=1e-3)
     for _ in range(400):
         b = torch.randint(0, len(s), (256,))
-        loss = ((dyn(s[b], a[b]) - s2[b]) ** 2).mean()
+        loss = (((dyn(s[b], a[b]) - s2[b]) / dyn.scale) ** 2).mean()
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -98,6 +101,8 @@ def _rand_states(B=3, H=8, seed=0):
 def test_each_guidance_term_gradient_step_lowers_energy(term):
     ctx, w = _ctx(), G.GuidanceWeights()
     s = _rand_states()
+    if term == "finger":  # nearly frozen fingers: the activity term is active
+        s[..., 0:27] = 0.2 + 0.002 * torch.arange(8.0)[None, :, None] * torch.rand(3, 1, 27)
     a = torch.randn(3, 8, 28) * 0.3
     dyn = DynamicsModel(35, 28, hidden=32)
     std = torch.ones(35)

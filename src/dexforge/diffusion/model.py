@@ -104,14 +104,19 @@ class MLP(nn.Module):
 
 
 class DynamicsModel(nn.Module):
-    """T(s, a) -> s' in normalized coordinates, predicted as a residual s + Δ."""
+    """T(s, a) -> s' in normalized coordinates, predicted as a residual s + scale ⊙ Δ, where ``scale`` is
+    the per-dimension std of one-step changes (set by :meth:`fit_scale`), so Δ is O(1) for every dim."""
 
     def __init__(self, state_dim: int, action_dim: int, hidden: int = 256):
         super().__init__()
         self.net = MLP(state_dim + action_dim, state_dim, hidden)
+        self.register_buffer("scale", torch.ones(state_dim))
+
+    def fit_scale(self, s: torch.Tensor, s_next: torch.Tensor) -> None:
+        self.scale.copy_((s_next - s).reshape(-1, s.shape[-1]).std(0).clamp(min=1e-4))
 
     def forward(self, s, a):  # [..., S], [..., A] -> [..., S]
-        return s + self.net(torch.cat([s, a], -1))
+        return s + self.scale * self.net(torch.cat([s, a], -1))
 
 
 class InverseDynamics(nn.Module):

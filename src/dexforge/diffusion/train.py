@@ -31,9 +31,9 @@ class TrainConfig:
     """Gradient steps per diffusion model."""
     dyn_steps: int = 2000
     """Gradient steps for the dynamics and inverse-dynamics models."""
-    batch: int = 64
+    batch: int = 32
     """Batch size."""
-    lr: float = 2e-4
+    lr: float = 1e-3
     """Adam learning rate (diffusion models)."""
     dyn_loss_weight: float = 0.1
     """Weight of the dynamics-consistency loss on the joint model's x0 prediction."""
@@ -110,10 +110,11 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
     s_t, s_n = (snorm.norm(torch.as_tensor(np.concatenate(x))) for x in (s_t, s_n))
     a_t = anorm.norm(torch.as_tensor(np.concatenate(a_t)))
     dyn, inv = DynamicsModel(sd, ad), InverseDynamics(sd, ad)
+    dyn.fit_scale(s_t, s_n)
     opt = torch.optim.Adam(list(dyn.parameters()) + list(inv.parameters()), lr=1e-3)
     for _ in range(cfg.dyn_steps):
         b = torch.as_tensor(rng.integers(0, len(s_t), 256))
-        loss_d = ((dyn(s_t[b], a_t[b]) - s_n[b]) ** 2).mean()
+        loss_d = (((dyn(s_t[b], a_t[b]) - s_n[b]) / dyn.scale) ** 2).mean()
         loss_i = ((inv(s_t[b], s_n[b]) - a_t[b]) ** 2).mean()
         opt.zero_grad()
         (loss_d + loss_i).backward()
