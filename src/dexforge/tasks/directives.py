@@ -36,7 +36,7 @@ MAX_ROTATE_DEG = 360.0
 
 _NONE_RE = re.compile(r"^\s*(none|no (issues?|corrections?|directives?)( needed| found)?|no obvious issues found)\.?\s*$", re.I)
 _LINE_RE = re.compile(
-    r"^\s*(?:[-*•]\s*|\d+[.)]\s*)?`?(?P<obj>[A-Za-z_][A-Za-z0-9_]*)`?\s*(?:[-:=]\s*)?(?P<op>[A-Za-z_]+)\b(?P<rest>.*)$"
+    r"^\s*(?:[-*•]\s*|\d+[.)]\s*)?`?(?P<obj>[A-Za-z_][A-Za-z0-9_]*)`?(?:\s*[-:=]\s*|\s+)(?P<op>[A-Za-z_]+)\b(?P<rest>.*)$"
 )
 _UNIT_RE = re.compile(r"^(?P<num>[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*(?P<unit>m|meters?|metres?|deg|degrees?|°|x)?$")
 _FENCE_RE = re.compile(r"```[ \t]*([A-Za-z_-]*)[ \t]*\n(.*?)```", re.S)

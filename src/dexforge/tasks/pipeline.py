@@ -110,6 +110,10 @@ def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dic
     t0 = time.perf_counter()
     robot = robot_context(opts.robot)
     seed = opts.seed * 100003 + index
+    pending = opts.out / ".pending" / "transcript.jsonl"  # the proposal comes before the task dir is named
+    if pending.exists():
+        pending.unlink()
+    client.set_transcript(pending)
     if opts.instruction:
         proposal = propose_from_instruction(client, opts.instruction, library=library, robot=robot, seed=seed)
     else:
@@ -118,6 +122,11 @@ def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dic
     task_dir = _unique_dir(opts.out, proposal.task_name, taken)
     taken.add(task_dir.name)
     task_dir.mkdir(parents=True, exist_ok=True)
+    if pending.exists():
+        for line in pending.read_text(encoding="utf-8").splitlines():
+            if line.strip():
+                append_jsonl(task_dir / "transcript.jsonl", json.loads(line))
+        pending.unlink()
     client.set_transcript(task_dir / "transcript.jsonl")
     atomic_write_json(task_dir / "proposal.json", proposal.model_dump(mode="json"))
     by_id = {o["id"]: o for o in library}
