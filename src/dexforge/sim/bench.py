@@ -175,7 +175,7 @@ def alternatives(name: str = "adroit_door", n: int = 64, threads: int = 2, steps
     """Env steps/s of the stepping back-ends considered for ``BatchSim`` (physics only, no readback).
 
     ``batch_persistent_vel`` (what BatchSim uses: ``mujoco.batch.Batch``, one MjData per world, poses
-    recomputed at the new state), ``batch_shared``, ``rollout_per_step`` (``mujoco.rollout`` once per
+    recomputed at the new state), ``batch_shared_vel`` (one MjData per thread, poses recomputed), ``rollout_per_step`` (``mujoco.rollout`` once per
     control step carrying the state) and ``python_loop`` (``mj_step`` over N MjData in Python, 1 thread).
     """
     import mujoco.batch
