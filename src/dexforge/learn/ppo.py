@@ -71,7 +71,7 @@ class StageEnv:
 
     def __init__(self, sim, fns: StageFunctions, *, control_mode: str, episode_steps: int = 200,
                  start_states: np.ndarray | None = None, targets: tuple[np.ndarray, np.ndarray] | None = None,
-                 seed: int = 0):
+                 seed: int = 0, success_bonus: float | None = None):
         if episode_steps < 1:
             raise ConfigError("must be >= 1", "episode_steps")
         self.sim = sim
@@ -84,6 +84,9 @@ class StageEnv:
             raise ConfigError("the start-state pool is empty (the previous stage had no successful episode)",
                               "start_states")
         self.targets = targets
+        self.success_bonus = float(sum(w for w in fns.weights.values() if w > 0)) if success_bonus is None else success_bonus
+        """Reward per remaining step paid on success (default: the largest per-step reward, sum of positive
+        weights), so that terminating in success is never worse than lingering."""
         self.rng = np.random.default_rng(seed)
         self.view = EnvView(sim)
         self.start_index = np.zeros(self.num_envs, dtype=np.int64)  # [N] pool row of each world's episode
@@ -161,6 +164,9 @@ class StageEnv:
         self.steps += 1
         self.ep_return += rew
         terminated = success | fail
+        if self.success_bonus and success.any():
+            # ending an episode in success must beat collecting per-step reward until the limit
+            rew = rew + success * self.success_bonus * (self.episode_steps - self.steps + 1)
         truncated = (self.steps >= self.episode_steps) & ~terminated
         done = terminated | truncated
         obs = self.observe()
