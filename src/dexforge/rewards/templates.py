@@ -169,6 +169,9 @@ def _success(i: int, f: StageFacts) -> str:
     elif a == "release":
         body = (
             "    ok = (n_touch == 0) & (tip_d > 0.05)\n"
+            + (f"    dxy = torch.linalg.norm(env.object_pos({o})[:, :2] - env.object_pos({f.dest!r})[:, :2], dim=-1)\n"
+               f"    ok = ok & (dxy < {max(f.distance, 0.06)})\n" if f.dest is not None else "")
+            +
             f"    bad = bad | (env.object_pos({o})[:, 2] < env.start_object_pos({o})[:, 2] - 0.1)\n"
         )
     elif a in ("open", "close"):
