@@ -31,3 +31,25 @@ def test_bench_sim_rejects_unknown_model():
     res = CliRunner().invoke(app, ["bench", "sim", "--models", "nope"])
     assert res.exit_code != 0
     assert "unknown benchmark model" in str(res.exception) + res.output
+
+
+def test_batched_api_reproduces_raw_rollout_bit_for_bit():
+    import mujoco
+    import mujoco.rollout
+    import numpy as np
+
+    from dexforge.sim.bench import _make_sim, _raw_model, _same_controls
+
+    sim = _make_sim("adroit_door", 2, 2)
+    actions = np.random.default_rng(0).uniform(-1, 1, (5, 2, sim.action_dim))
+    model, state0 = _raw_model(sim)
+    ctrl = _same_controls(sim, model, actions)
+    sim.reset()
+    for a in actions:
+        sim.step(a)
+    start = np.ascontiguousarray(np.broadcast_to(state0, (2, state0.size)))
+    datas = [mujoco.MjData(model) for _ in range(2)]
+    with mujoco.rollout.Rollout(nthread=2) as roll:
+        out, _ = roll.rollout(model, datas, start, ctrl)
+    qpos = out[:, -1, 1 : 1 + model.nq]  # FULLPHYSICS state: time, qpos, ...
+    assert np.array_equal(qpos, sim.batch.bind("qpos"))

@@ -66,6 +66,22 @@ def _absolute():
     return ControlSpec(mode="both", action_type="absolute")
 
 
+def _same_controls(sim, model, actions: np.ndarray) -> np.ndarray:
+    """The ctrl sequence [n, T * frame_skip, nu] the batched API applies for absolute ``actions`` [T, n, A],
+    so raw rollout simulates the same trajectories."""
+    from dexforge.sim.control import action_to_targets
+
+    steps, n, _ = actions.shape
+    ctrl = np.broadcast_to(sim.layout.init_ctrl, (n, steps, model.nu)).copy()
+    act = sim.layout.actuator_ids
+    lo, hi = model.actuator_ctrlrange[act, 0], model.actuator_ctrlrange[act, 1]
+    targets = np.broadcast_to(sim.layout.home_qpos, (n, sim.layout.num_joints)).copy()
+    for t in range(steps):
+        targets = action_to_targets(actions[t], targets, sim.free_joint_ids, sim.layout.joint_range, sim.control)
+        ctrl[:, t, act] = np.clip(targets, lo, hi)
+    return np.repeat(ctrl, sim.frame_skip, axis=1)
+
+
 def _time_dexforge(sim, actions: np.ndarray) -> float:
     obj = sim.object_names[0]
     sim.reset()
@@ -139,12 +155,7 @@ def run(cfg: BenchConfig | None = None, log=None) -> list[dict]:
             rng = np.random.default_rng(cfg.seed)
             actions = rng.uniform(-1, 1, (steps, n, sim.action_dim))
             model, state0 = _raw_model(sim)
-            ctrl = np.broadcast_to(sim.layout.init_ctrl, (n, steps * sim.frame_skip, model.nu)).copy()
-            ctrl[:, :, sim.layout.actuator_ids] = rng.uniform(
-                model.actuator_ctrlrange[sim.layout.actuator_ids, 0],
-                model.actuator_ctrlrange[sim.layout.actuator_ids, 1],
-                (n, steps * sim.frame_skip, len(sim.layout.actuator_ids)),
-            )
+            ctrl = _same_controls(sim, model, actions)  # [n, steps * frame_skip, nu]
             state0 = np.ascontiguousarray(np.broadcast_to(state0, (n, state0.size)))
             datas = [mujoco.MjData(model) for _ in range(max(1, cfg.threads))]
             best_d, best_r = np.inf, np.inf
@@ -190,8 +201,18 @@ def alternatives(name: str = "adroit_door", n: int = 64, threads: int = 2, steps
     def batch_run(persistent: bool, stage: int):
         b = mujoco.batch.Batch(model, n, nthread=threads, persistent=persistent)
         b.reset()
+        start = b.state.copy()
+        qpos, qvel, act = (mujoco.mjtState.mjSTATE_QPOS, mujoco.mjtState.mjSTATE_QVEL, mujoco.mjtState.mjSTATE_ACT)
+        for comp in (qpos, qvel, act, mujoco.mjtState.mjSTATE_TIME):
+            off, size = b._component(comp)  # the same start state as the other back-ends
+            src_off = _state_offset(model, spec, comp)
+            start[:, off : off + size] = state0[src_off : src_off + size]
+        b.bind("ctrl")[:] = sim.layout.init_ctrl
 
         def f():
+            b.state[:, : start.shape[1]] = start
+            b.bind("ctrl")[:] = sim.layout.init_ctrl
+            b.forward()
             for _ in range(steps):
                 b.step(nstep=fs, stage=stage)
 
@@ -235,6 +256,18 @@ def alternatives(name: str = "adroit_door", n: int = 64, threads: int = 2, steps
             f()
             best[k] = min(best[k], time.perf_counter() - t0)
     return {"model": name, "num_envs": n, "threads": threads, **{k: round(n * steps / v, 1) for k, v in best.items()}}
+
+
+def _state_offset(model, spec: int, component) -> int:
+    """Offset of ``component`` inside a state vector of ``spec`` (components are stored in bit order)."""
+    off = 0
+    for bit in range(int(mujoco.mjtState.mjNSTATE)):
+        c = 1 << bit
+        if c == int(component):
+            return off
+        if spec & c:
+            off += mujoco.mj_stateSize(model, c)
+    raise ValueError(f"state component {component} not in spec {spec}")
 
 
 def format_table(rows: list[dict]) -> str:
