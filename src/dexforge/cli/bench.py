@@ -15,8 +15,8 @@ def sim(
     threads: int = typer.Option(2, help="Threads for dexforge and raw mujoco.rollout."),
     num_envs: str = typer.Option("1,16,64,256", help="Comma-separated world counts."),
     models: str = typer.Option("adroit_door,franka_leap_cube", help="Comma-separated: adroit_door, franka_leap_cube."),
-    reps: int = typer.Option(3, help="Interleaved repetitions (best is kept)."),
-    worlds_steps: int = typer.Option(4096, help="Env steps per measurement, summed over worlds."),
+    reps: int = typer.Option(8, help="Interleaved repetitions (best is kept)."),
+    worlds_steps: int = typer.Option(2048, help="Env steps per measurement, summed over worlds."),
     alternatives: bool = typer.Option(False, help="Also compare stepping back-ends at N=64 (physics only)."),
 ):
     """Env steps/s of the batched API vs raw mujoco.rollout vs gymnasium-robotics' AdroitHandDoor-v1."""

@@ -36,12 +36,13 @@ class BenchConfig:
     """Threads for both the batched API and raw rollout."""
     models: tuple[str, ...] = MODELS
     """``adroit_door`` and/or ``franka_leap_cube``."""
-    worlds_steps: int = 4096
+    worlds_steps: int = 2048
     """Env steps per measurement summed over worlds (T = max(min_steps, worlds_steps // N))."""
-    min_steps: int = 20
+    min_steps: int = 10
     """Fewest control steps per measurement."""
-    reps: int = 3
-    """Interleaved repetitions; the best is reported."""
+    reps: int = 8
+    """Interleaved repetitions (short, back to back); the best is reported, the usual filter for
+    contention on a shared machine."""
     seed: int = 0
 
 
@@ -146,7 +147,7 @@ def run(cfg: BenchConfig | None = None, log=None) -> list[dict]:
     rows: list[dict] = []
     gym_sps = None
     if "adroit_door" in cfg.models:
-        gsteps = 1000
+        gsteps = 500
         gym_sps = max(gsteps / _time_gymnasium(gsteps, cfg.seed) for _ in range(cfg.reps))
     for name in cfg.models:
         for n in cfg.num_envs:
