@@ -54,12 +54,8 @@ class PPOConfig:
 
 
 def refreeze(sim, ids: np.ndarray) -> None:
-    """Hold the frozen joints of worlds ``ids`` at their current (restored) values."""
-    fn = getattr(sim, "_apply_freeze", None)
-    if fn is not None:
-        fn(np.asarray(ids, dtype=np.int64))
-    else:  # pragma: no cover - older/newer BatchSim without the per-world helper
-        sim.set_control_mode(sim.control.mode)
+    """Hold the frozen joints of worlds ``ids`` at their current (restored) values (``BatchSim.refreeze``)."""
+    sim.refreeze(np.asarray(ids, dtype=np.int64))
 
 
 class StageEnv:

@@ -1,0 +1,485 @@
+"""Parameterised manipulation primitives: the policy prior of RL stages (CoDex-style primitive + PPO residual).
+
+A primitive maps the batched sim state to absolute joint position targets ``[N, J]`` every control step;
+an RL stage's action is a bounded residual added to those targets (zero residual = the primitive alone).
+Primitives are built per stage from its atomic action (:func:`primitive_for`):
+
+* ``approach`` -- palm moves on a straight line (position + orientation slerp) to the stage target pose;
+* ``grasp``    -- grasp synergy: hand joints close from the start posture toward a closing posture computed
+  from the kinematics (each finger joint driven to the end of its range that brings the fingertips toward
+  the object), thumb included; the arm holds;
+* ``lift``     -- the palm rises straight up while the fingers keep squeezing;
+* ``move`` / ``place`` / ``push`` -- the palm translates so the object goes over its destination;
+* ``open`` / ``close`` -- the palm follows the handle's arc about the hinge axis (``data.xaxis/xanchor`` of
+  the joint) or the drawer's slide axis while the fingers keep squeezing;
+* ``release`` -- the hand opens to its start-of-task posture; ``press`` -- the index fingertip is driven
+  onto the activation site; ``rotate`` -- the palm turns about its normal while squeezing.
+
+Palm-space motion uses :class:`PalmController`: damped least-squares resolved-rate IK on the arm joints from
+``mj_jacSite`` (one scratch ``MjData``, a few microseconds per world), integrating the error into the arm's
+position targets (so gravity sag is corrected). No QP per step: this is what keeps palm-space priors cheap
+on a CPU.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from dexforge.utils.quat import quat_conj, quat_mul
+
+
+@dataclass(frozen=True)
+class PrimitiveConfig:
+    """Shared settings of the primitives."""
+
+    close_steps: int = 25
+    """Control steps over which the grasp synergy closes the hand."""
+    closure: float = 0.85
+    """Fraction of each finger joint's range the closing posture uses (position actuators stop at contact,
+    the remainder becomes squeeze)."""
+    move_steps: int = 60
+    """Control steps a palm-space motion (approach, lift, move, arc) takes to reach its goal."""
+    lift_height: float = 0.14
+    """Metres the lift primitive raises the palm (a bit above the usual 0.10 m success height)."""
+    max_joint_step: float = 0.04
+    """Largest arm joint-target change per control step (rad)."""
+    damping: float = 0.05
+    """Damping of the least-squares IK."""
+
+
+def _quat_err(q_des: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Axis-angle [n, 3] rotating ``q`` onto ``q_des`` (world frame)."""
+    d = quat_mul(q_des, quat_conj(q))  # [n, 4]
+    d = d * np.where(d[:, :1] < 0, -1.0, 1.0)
+    s = np.linalg.norm(d[:, 1:], axis=-1, keepdims=True)
+    ang = 2 * np.arctan2(s, d[:, :1])
+    return np.where(s > 1e-9, d[:, 1:] / np.maximum(s, 1e-12) * ang, 0.0)
+
+
+def _slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Spherical interpolation [n, 4] between quaternions [n, 4] at fractions ``u`` [n]."""
+    dot = (q0 * q1).sum(-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)
+    dot = np.abs(dot).clip(-1, 1)
+    th = np.arccos(dot)
+    s = np.sin(th)
+    u = u[:, None]
+    a = np.where(s > 1e-6, np.sin((1 - u) * th) / np.maximum(s, 1e-9), 1 - u)
+    b = np.where(s > 1e-6, np.sin(u * th) / np.maximum(s, 1e-9), u)
+    q = a * q0 + b * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def _axis_angle_quat(axis: np.ndarray, ang: np.ndarray) -> np.ndarray:
+    """Quaternions [n, 4] of rotations by ``ang`` [n] about unit ``axis`` [n, 3]."""
+    h = ang[:, None] / 2
+    return np.concatenate([np.cos(h), np.sin(h) * axis], -1)
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v`` [n, 3] by quaternions ``q`` [n, 4]."""
+    w, u = q[:, :1], q[:, 1:]
+    t = 2 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+class PalmController:
+    """Batched palm-pose tracking on the arm joints by damped least squares on the palm site Jacobian."""
+
+    def __init__(self, sim, cfg: PrimitiveConfig | None = None):
+        self.sim = sim
+        self.cfg = cfg or PrimitiveConfig()
+        self.model = sim.model
+        self.data = mujoco.MjData(sim.model)
+        lay = sim.layout
+        self.arm = np.asarray(lay.groups["arm"], dtype=np.int64)  # [A] robot joint indices
+        self.arm_dofs = lay.dof_adr[self.arm]
+        self.site = int(lay.palm_site_id)
+        self._jp = np.zeros((3, self.model.nv))
+        self._jr = np.zeros((3, self.model.nv))
+
+    def jacobians(self, ids: np.ndarray) -> np.ndarray:
+        """Palm Jacobians [n, 6, A] (linear rows first) of worlds ``ids`` w.r.t. the arm joints."""
+        state = self.sim.get_state()[ids]
+        out = np.zeros((len(ids), 6, len(self.arm)))
+        sig = mujoco.mjtState.mjSTATE_INTEGRATION
+        for k in range(len(ids)):
+            mujoco.mj_setState(self.model, self.data, state[k], sig)
+            mujoco.mj_kinematics(self.model, self.data)
+            mujoco.mj_comPos(self.model, self.data)
+            mujoco.mj_jacSite(self.model, self.data, self._jp, self._jr, self.site)
+            out[k, :3] = self._jp[:, self.arm_dofs]
+            out[k, 3:] = self._jr[:, self.arm_dofs]
+        return out
+
+    def arm_step(self, ids: np.ndarray, pos: np.ndarray, quat: np.ndarray, arm_targets: np.ndarray) -> np.ndarray:
+        """New arm targets [n, A]: ``arm_targets`` [n, A] plus the DLS step toward palm poses ``pos`` [n, 3],
+        ``quat`` [n, 4] from the measured palm pose (rotation error weighted 0.3 m/rad)."""
+        sim, c = self.sim, self.cfg
+        e = np.concatenate([pos - sim.palm_pos[ids], 0.3 * _quat_err(quat, sim.palm_quat[ids])], -1)  # [n, 6]
+        jac = self.jacobians(ids)
+        jac[:, 3:] *= 0.3
+        lam = c.damping**2 * np.eye(6)
+        dq = np.einsum("nja,nj->na", jac, np.linalg.solve(jac @ jac.transpose(0, 2, 1) + lam, e[..., None])[..., 0])
+        dq = np.clip(dq, -c.max_joint_step, c.max_joint_step)
+        return arm_targets + dq
+
+
+class Primitive:
+    """Base: ``reset(ids)`` at episode starts, ``targets()`` -> joint targets [N, J] each control step."""
+
+    uses_arm = False
+
+    def __init__(self, sim, cfg: PrimitiveConfig | None = None):
+        self.sim = sim
+        self.cfg = cfg or PrimitiveConfig()
+        n, lay = sim.num_envs, sim.layout
+        self.t = np.zeros(n, dtype=np.int64)  # [N] steps since each world's episode start
+        self.start_q = np.zeros((n, lay.num_joints))  # [N, J] joint targets at the episode start
+        self.arm = np.asarray(lay.groups.get("arm", []), dtype=np.int64)
+        self.hand = np.setdiff1d(np.asarray(lay.groups.get("hand", []), dtype=np.int64),
+                                 np.asarray(lay.groups.get("wrist", []), dtype=np.int64))
+        self._ctl = PalmController(sim, self.cfg) if len(self.arm) else None
+        self.start_palm = np.zeros((n, 7))
+
+    def reset(self, ids: np.ndarray) -> None:
+        ids = np.asarray(ids, dtype=np.int64)
+        self.t[ids] = 0
+        self.start_q[ids] = self.sim.robot_qpos_target[ids]
+        self.start_palm[ids] = self.sim.palm_pose[ids]
+        self._reset(ids)
+
+    def _reset(self, ids: np.ndarray) -> None:
+        pass
+
+    def targets(self) -> np.ndarray:
+        """Joint targets [N, J] for this control step (advances the primitive's clock)."""
+        out = self._targets()
+        self.t += 1
+        return out
+
+    def _targets(self) -> np.ndarray:
+        return self.start_q.copy()
+
+    def _ramp(self, steps: int) -> np.ndarray:
+        return np.clip((self.t + 1) / max(steps, 1), 0.0, 1.0)  # [N]
+
+    def _palm_track(self, out: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
+        ids = np.arange(self.sim.num_envs)
+        cur = self.sim.robot_qpos[:, self.arm]  # P form on the measured joints (an integrator on the
+        # targets oscillates against the position servos)
+        out[:, self.arm] = self._ctl.arm_step(ids, pos, quat, cur)
+        return out
+
+
+class Hold(Primitive):
+    """Every joint holds its episode-start target (the residual alone acts)."""
+
+
+class Approach(Primitive):
+    """Straight-line palm motion (slerped orientation) from the start pose to ``target`` (pos [M,3], quat [M,4]
+    per world, set by :meth:`set_goal`)."""
+
+    uses_arm = True
+
+    def __init__(self, sim, cfg=None):
+        super().__init__(sim, cfg)
+        self.goal_pos = self.sim.palm_pos.copy()
+        self.goal_quat = self.sim.palm_quat.copy()
+
+    def set_goal(self, pos: np.ndarray, quat: np.ndarray, ids: np.ndarray) -> None:
+        self.goal_pos[ids], self.goal_quat[ids] = pos, quat
+
+    def _targets(self):
+        u = self._ramp(self.cfg.move_steps)
+        p0, q0 = self.start_palm[:, :3], self.start_palm[:, 3:]
+        pos = p0 + u[:, None] * (self.goal_pos - p0)
+        return self._palm_track(self.start_q.copy(), pos, _slerp(q0, self.goal_quat, u))
+
+
+def closing_posture(sim, obj_point: np.ndarray, closure: float) -> np.ndarray:
+    """Hand joint targets [N, J] closing toward ``obj_point`` [N, 3]: each non-wrist hand joint goes to the end
+    of its range that moves the fingertips (summed distance) toward the point, ``closure`` of the way."""
+    model = sim.model
+    d = mujoco.MjData(model)
+    lay = sim.layout
+    hand = np.setdiff1d(np.asarray(lay.groups.get("hand", []), dtype=np.int64),
+                        np.asarray(lay.groups.get("wrist", []), dtype=np.int64))
+    state = sim.get_state()
+    tips = lay.fingertip_site_ids
+    out = sim.robot_qpos_target.copy()
+    rng = lay.joint_range
+    sig = mujoco.mjtState.mjSTATE_INTEGRATION
+    for w in range(sim.num_envs):
+        mujoco.mj_setState(model, d, state[w], sig)
+        mujoco.mj_kinematics(model, d)
+        base = np.linalg.norm(d.site_xpos[tips] - obj_point[w], axis=-1).sum()
+        for j in hand:
+            a = lay.qpos_adr[j]
+            q0 = d.qpos[a]
+            d.qpos[a] = q0 + 0.05
+            mujoco.mj_kinematics(model, d)
+            grad = np.linalg.norm(d.site_xpos[tips] - obj_point[w], axis=-1).sum() - base
+            d.qpos[a] = q0
+            lo, hi = rng[j]
+            if abs(grad) < 1e-4:
+                continue
+            end = lo if grad > 0 else hi
+            out[w, j] = q0 + closure * (end - q0)
+        mujoco.mj_kinematics(model, d)
+    return out
+
+
+class Grasp(Primitive):
+    """Grasp synergy: hand joints close from the start posture toward :func:`closing_posture` around the
+    object point ``point_fn(sim) -> [N, 3]``; the arm holds."""
+
+    def __init__(self, sim, point_fn, cfg=None):
+        super().__init__(sim, cfg)
+        self.point_fn = point_fn
+        self.closed = sim.robot_qpos_target.copy()
+
+    def _reset(self, ids):
+        full = closing_posture(self.sim, self.point_fn(self.sim), self.cfg.closure)
+        self.closed[ids] = full[ids]
+
+    def _targets(self):
+        u = self._ramp(self.cfg.close_steps)[:, None]
+        out = self.start_q.copy()
+        out[:, self.hand] = self.start_q[:, self.hand] + u * (self.closed[:, self.hand] - self.start_q[:, self.hand])
+        return out
+
+
+class _Squeeze(Primitive):
+    """Palm-space motion while the hand keeps (and tightens) its start grip."""
+
+    uses_arm = True
+    squeeze = 0.15
+
+    def _hand(self, out):
+        lay = self.sim.layout
+        q = self.start_q[:, self.hand]
+        lo, hi = lay.joint_range[self.hand, 0], lay.joint_range[self.hand, 1]
+        mid = 0.5 * (lo + hi)
+        # tighten: move each closed-ish joint a little further from its range centre (toward where it went)
+        direction = np.sign(q - mid)
+        out[:, self.hand] = np.clip(q + self.squeeze * direction * (np.abs(q - mid) > 0.05), lo, hi)
+        return out
+
+    def palm_goal(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.start_palm[:, :3], self.start_palm[:, 3:]
+
+    def _targets(self):
+        u = self._ramp(self.cfg.move_steps)
+        pos, quat = self.palm_goal(u)
+        return self._hand(self._palm_track(self.start_q.copy(), pos, quat))
+
+
+class Lift(_Squeeze):
+    """The palm rises ``height`` m straight up while squeezing."""
+
+    def __init__(self, sim, height: float | None = None, cfg=None):
+        super().__init__(sim, cfg)
+        self.height = self.cfg.lift_height if height is None else float(height)
+
+    def palm_goal(self, u):
+        return self.start_palm[:, :3] + np.array([0.0, 0.0, self.height]) * u[:, None], self.start_palm[:, 3:]
+
+
+class Translate(_Squeeze):
+    """The palm translates by ``offset_fn(sim) -> [N, 3]`` (evaluated at episode start) while squeezing."""
+
+    def __init__(self, sim, offset_fn, cfg=None):
+        super().__init__(sim, cfg)
+        self.offset_fn = offset_fn
+        self.offset = np.zeros((sim.num_envs, 3))
+
+    def _reset(self, ids):
+        self.offset[ids] = self.offset_fn(self.sim)[ids]
+
+    def palm_goal(self, u):
+        return self.start_palm[:, :3] + self.offset * u[:, None], self.start_palm[:, 3:]
+
+
+class Articulate(_Squeeze):
+    """The palm follows the articulated joint's motion: the arc about a hinge axis through its anchor or the
+    slide axis, by ``amount`` (rad or m, signed toward the goal) while squeezing."""
+
+    def __init__(self, sim, obj: str, joint: str, amount: float, cfg=None, turn: float = 1.0):
+        super().__init__(sim, cfg)
+        model = sim.model
+        jl = sim.layout.objects[obj].joints[joint]
+        self.jid = int(np.flatnonzero(model.jnt_qposadr == jl.qpos_adr)[0])
+        self.hinge = model.jnt_type[self.jid] == mujoco.mjtJoint.mjJNT_HINGE
+        self.amount = float(amount)
+        self.turn = turn
+        n = sim.num_envs
+        self.axis = np.zeros((n, 3))
+        self.anchor = np.zeros((n, 3))
+
+    def _reset(self, ids):
+        for w in ids:
+            d = self.sim.world_data(int(w))
+            self.axis[w] = d.xaxis[self.jid]
+            self.anchor[w] = d.xanchor[self.jid]
+
+    def palm_goal(self, u):
+        p0, q0 = self.start_palm[:, :3], self.start_palm[:, 3:]
+        if not self.hinge:
+            return p0 + self.axis * (self.amount * u)[:, None], q0
+        r = _axis_angle_quat(self.axis, self.amount * u)
+        turn = _axis_angle_quat(self.axis, self.turn * self.amount * u)  # the wrist turns less than the door
+        return self.anchor + _rotate(r, p0 - self.anchor), quat_mul(turn, q0)
+
+
+class Release(Primitive):
+    """The hand opens back to ``open_q`` [J] (the scene's initial hand posture); the arm holds."""
+
+    def __init__(self, sim, open_q: np.ndarray, cfg=None):
+        super().__init__(sim, cfg)
+        self.open_q = np.asarray(open_q, dtype=float)
+
+    def _targets(self):
+        u = self._ramp(self.cfg.close_steps)[:, None]
+        out = self.start_q.copy()
+        out[:, self.hand] = self.start_q[:, self.hand] + u * (self.open_q[None, self.hand] - self.start_q[:, self.hand])
+        return out
+
+
+class Rotate(_Squeeze):
+    """The palm turns by ``angle`` rad about its own normal while squeezing."""
+
+    def __init__(self, sim, angle: float, cfg=None):
+        super().__init__(sim, cfg)
+        self.angle = float(angle)
+
+    def palm_goal(self, u):
+        q0 = self.start_palm[:, 3:]
+        normal = _rotate(q0, np.tile([0.0, 0.0, 1.0], (len(q0), 1)))
+        return self.start_palm[:, :3], quat_mul(_axis_angle_quat(normal, self.angle * u), q0)
+
+
+class Press(Primitive):
+    """The palm moves so the index fingertip reaches ``point_fn(sim)`` [N, 3], then 1 cm past it."""
+
+    uses_arm = True
+
+    def __init__(self, sim, point_fn, cfg=None):
+        super().__init__(sim, cfg)
+        self.point_fn = point_fn
+        self.offset = np.zeros((sim.num_envs, 3))
+
+    def _reset(self, ids):
+        tip = self.sim.fingertip_pos[:, min(1, len(self.sim.fingers) - 1)]
+        goal = self.point_fn(self.sim)
+        d = goal - tip
+        self.offset[ids] = (d + 0.01 * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9))[ids]
+
+    def _targets(self):
+        u = self._ramp(self.cfg.move_steps)
+        return self._palm_track(self.start_q.copy(), self.start_palm[:, :3] + self.offset * u[:, None],
+                                self.start_palm[:, 3:])
+
+
+class Sequence(Primitive):
+    """Primitives run one after another on a fixed time schedule (``steps`` each): the whole-task prior of the
+    ``no_subgoal`` mode, which has no subgoal success to switch on."""
+
+    uses_arm = True
+
+    def __init__(self, sim, parts: list[Primitive], steps: list[int], cfg=None):
+        super().__init__(sim, cfg)
+        self.parts = parts
+        self.bounds = np.cumsum(steps)
+        self.phase = np.zeros(sim.num_envs, dtype=np.int64)
+
+    def _reset(self, ids):
+        self.phase[ids] = 0
+        self.parts[0].reset(ids)
+
+    def _targets(self):
+        want = np.minimum(np.searchsorted(self.bounds, self.t, side="right"), len(self.parts) - 1)
+        switch = np.flatnonzero(want != self.phase)
+        for w in switch:
+            self.phase[w] = want[w]
+            self.parts[int(want[w])].reset(np.array([w]))
+        out = np.zeros((self.sim.num_envs, self.sim.layout.num_joints))
+        for k, p in enumerate(self.parts):
+            rows = self.phase == k
+            if rows.any():
+                out[rows] = p.targets()[rows]
+            else:
+                p.t += 1
+        return out
+
+
+# ------------------------------------------------------------------------------------------- grasp poses
+
+
+FINGERS_TO_HINGE = 1.0
+"""+1: grasp door handles with the fingers pointing toward the hinge; -1: away from it."""
+
+
+def finger_frame(sim) -> tuple[np.ndarray, float]:
+    """Unit finger direction [3] in the palm frame (mean non-thumb fingertip at the scene's initial posture,
+    projected onto the palm plane) and the mean fingertip distance from the palm site (m)."""
+    d = mujoco.MjData(sim.model)
+    lay = sim.layout
+    d.qpos[:] = sim.model.qpos0
+    d.qpos[lay.qpos_adr] = lay.init_qpos[lay.qpos_adr]
+    mujoco.mj_kinematics(sim.model, d)
+    rot = d.site_xmat[lay.palm_site_id].reshape(3, 3)
+    tips = (d.site_xpos[lay.fingertip_site_ids[1:]] - d.site_xpos[lay.palm_site_id]) @ rot  # [F-1, 3]
+    v = tips.mean(0)
+    v[2] = 0.0
+    return v / np.linalg.norm(v), float(np.linalg.norm(tips, axis=-1).mean())
+
+
+def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Palm pose (pos [3], quat [4]) that puts the target's object point at the middle of the fingers, a
+    finger's thickness out of the palm, ``standoff`` m further back along the palm normal (a pre-grasp).
+
+    Handles of hinged/sliding doors: the palm faces the door (normal into it), fingers along the door toward
+    its hinge side, wrapping the bar. Free objects: the orientation of the target's ``approach``.
+    """
+    from dexforge.control.targets import approach_frame, resolve_target_pose
+    from dexforge.utils.quat import quat_to_mat
+
+    data = sim.world_data(world)
+    fdir, flen = finger_frame(sim)
+    tgt = {k: v for k, v in target.items() if k != "offset"}
+    centre, quat = resolve_target_pose(sim.scene, data, tgt)
+    rot = quat_to_mat(quat)
+    reach = 0.6 * flen
+    depth = 0.035
+    obj = sim.layout.objects.get(str(target.get("object")))
+    if target.get("handle") not in (None, False) and obj is not None:
+        jl = next(iter(j for j in obj.joints.values() if j.handle_body_id is not None))
+        door = data.xmat[sim.model.body_parentid[jl.handle_body_id]].reshape(3, 3)
+        hand_to_door = data.xpos[sim.model.body_parentid[jl.handle_body_id]] - centre
+        normal = -door[:, 0]  # boards face their body's -x: the normal into the door is +x of the door
+        normal = -normal if normal @ hand_to_door < 0 else normal
+        jid = int(np.flatnonzero(sim.model.jnt_qposadr == jl.qpos_adr)[0])
+        toward_hinge = data.xanchor[jid] - centre
+        toward_hinge -= (toward_hinge @ normal) * normal
+        for x_ref in (np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0])):
+            rot = approach_frame(normal, x_ref)
+            if (rot @ fdir) @ toward_hinge * FINGERS_TO_HINGE > 0 or np.linalg.norm(toward_hinge) < 1e-6:
+                break
+    else:
+        size = 0.03
+        if obj is not None and obj.geom_ids.size:
+            from dexforge.control.targets import geoms_aabb
+
+            lo, hi = geoms_aabb(sim.model, data, obj.geom_ids)
+            size = float(np.abs((hi - lo) @ rot[:, 2]) / 2)
+            centre = (lo + hi) / 2
+        depth = size + 0.01
+    grip = rot @ np.array([fdir[0] * reach, fdir[1] * reach, depth])
+    pos = centre - grip - standoff * rot[:, 2]
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, rot.reshape(9))
+    return pos, q / np.linalg.norm(q)
