@@ -183,6 +183,15 @@ class BatchSim:
         self._frozen = frozen
         self._apply_freeze(np.arange(self.num_envs))
 
+    def refreeze(self, ids=None) -> None:
+        """Hold the frozen joints of worlds ``ids`` (None = all; indices or a bool mask) at their current values.
+
+        Call after :meth:`set_state` restored states recorded under another freeze (e.g. a previous stage's
+        end states): the frozen joints' targets, equality constraints and armature are re-set from the
+        restored positions, so they neither spring back nor drift.
+        """
+        self._apply_freeze(_normalize_ids(ids, self.num_envs))
+
     def _apply_freeze(self, ids: np.ndarray, set_const: bool = True) -> None:
         """Hold frozen joints of worlds ``ids`` at their current value: position target, an active joint
         equality at that value, and a large armature (so arm motion cannot swing frozen fingers)."""
