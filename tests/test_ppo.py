@@ -20,7 +20,7 @@ def _one_thread():
     torch.set_num_threads(n)
 
 
-def _reach_stage(num_envs=16, steps=20):
+def _reach_stage(num_envs=16, steps=20, action_type="ee_delta"):
     from dexforge.learn.ppo import StageEnv
     from dexforge.rewards import StageCode, StageFacts, extract_weights, load_stage_functions
     from dexforge.rewards.templates import render_obs, render_reward, render_success
@@ -35,7 +35,7 @@ def _reach_stage(num_envs=16, steps=20):
     fns = load_stage_functions(code)
     p0, q0 = sim.palm_pos[0], sim.palm_quat[0]
     tgt = (np.array([p0 + [0.0, 0.0, -0.06]]), np.array([q0]))
-    sim.set_control_mode("arm", action_type="ee_delta")  # palm-space deltas, as RL stages moving the arm use
+    sim.set_control_mode("arm", action_type=action_type)
     return StageEnv(sim, fns, control_mode="arm", episode_steps=steps, targets=tgt,
                     start_states=sim.get_state()[:1])
 
@@ -52,24 +52,29 @@ def _mean_return(stage, policy) -> float:
     return float(total.mean())
 
 
-def _cfg():
+def _cfg(**kw):
     from dexforge.learn.ppo import PPOConfig
 
-    return PPOConfig(n_steps=20, batch_size=160, learning_rate=1e-3, net_arch=[32, 32])
+    return PPOConfig(n_steps=20, batch_size=160, learning_rate=kw.pop("learning_rate", 1e-3), net_arch=[32, 32], **kw)
 
 
-@pytest.mark.xfail(strict=False, reason="PPO does not yet beat holding still on this reach within a test budget "
-                   "(12.8k steps); see docs/policy.md")
 def test_tiny_ppo_raises_return_on_reach(tmp_path):
+    """Joint-delta reach 6 cm down, target offset in the observation, dense reward + success bonus.
+
+    Measured cause of the earlier failure: SB3 ``VecNormalize`` reward normalisation. With it the stochastic
+    policy succeeds in ~70-90 % of episodes late in training but the deterministic policy returns 19.8 (holding
+    still: 20.7); without normalisation the same budget gives ~37 (docs/policy.md).
+    """
     from dexforge.learn.train import StagePolicy, train_stage
 
-    stage = _reach_stage()
-    before = _mean_return(stage, lambda o: np.zeros((stage.num_envs, stage.action_dim)))
-    res = train_stage(stage, tmp_path / "reach", timesteps=12800, cfg=_cfg(), progress=False)
+    stage = _reach_stage(action_type="delta")
+    before = _mean_return(stage, lambda o: np.zeros((stage.num_envs, stage.action_dim)))  # = untrained mean action
+    res = train_stage(stage, tmp_path / "reach", timesteps=12800, cfg=_cfg(learning_rate=3e-4, normalize=False),
+                      progress=False)
     assert res.timesteps >= 6400
     assert any(k.startswith("reward/reach") for k in res.history[-1])
     after = _mean_return(stage, StagePolicy(tmp_path / "reach"))
-    assert after > before + 0.5, (before, after)
+    assert after > before + 3.0, (before, after)
 
 
 def test_resume_continues_step_count(tmp_path):

@@ -95,3 +95,29 @@ def test_grasp_synergy_and_arc_open_the_cabinet_door():
         sim.set_joint_targets(arc.targets())
         sim.step()
     assert sim.joint_qpos("cabinet", "door_hinge")[0] > 0.6
+
+
+def test_stage_env_residual_on_a_grasp_prior():
+    from dexforge.control.primitives import Grasp
+    from dexforge.learn.ppo import StageEnv
+    from dexforge.rewards import StageCode, StageFacts, load_stage_functions
+    from dexforge.rewards.templates import render_obs, render_reward, render_success
+
+    sim = _apple_sim()
+    f = StageFacts(action="grasp", object="apple")
+    fns = load_stage_functions(StageCode(render_reward(f), render_success(f), render_obs(f)))
+    sim.set_control_mode("hand", action_type="delta")
+    prior = Grasp(sim, lambda s: s.object_pos("apple"))
+    env = StageEnv(sim, fns, control_mode="hand", episode_steps=30, prior=prior)
+    hand = np.setdiff1d(sim.layout.groups["hand"], sim.layout.groups["wrist"])
+    q0 = sim.robot_qpos[:, hand].copy()
+    for _ in range(30):
+        env.step(np.zeros((2, env.action_dim)), auto_reset=False)
+    closed = sim.robot_qpos[:, hand]
+    assert np.abs(closed - q0).max() > 0.5  # zero residual = the synergy alone closes the hand
+    env.reset_worlds(np.arange(2))
+    for _ in range(30):
+        env.step(np.concatenate([np.ones((1, env.action_dim)), np.zeros((1, env.action_dim))]), auto_reset=False)
+    d = sim.robot_qpos[:, hand]
+    assert np.abs(d[0] - d[1]).max() <= 0.15 + 0.05  # the residual is bounded by its scale (not cumulative)
+    assert np.abs(d[0] - d[1]).max() > 0.01

@@ -67,7 +67,8 @@ class StageEnv:
 
     def __init__(self, sim, fns: StageFunctions, *, control_mode: str, episode_steps: int = 200,
                  start_states: np.ndarray | None = None, targets: tuple[np.ndarray, np.ndarray] | None = None,
-                 seed: int = 0, success_bonus: float | None = None):
+                 seed: int = 0, success_bonus: float | None = None, prior=None,
+                 residual_scale: tuple[float, float] = (0.02, 0.15)):
         if episode_steps < 1:
             raise ConfigError("must be >= 1", "episode_steps")
         self.sim = sim
@@ -84,6 +85,11 @@ class StageEnv:
         """Reward per remaining step paid on success (default: the largest per-step reward, sum of positive
         weights), so that terminating in success is never worse than lingering."""
         self.rng = np.random.default_rng(seed)
+        self.prior = prior
+        """Optional :class:`~dexforge.control.primitives.Primitive`: the action becomes a bounded residual on
+        its joint targets (zero action = the primitive alone); needs the ``delta`` action type."""
+        self.residual_scale = residual_scale
+        """Residual at action 1 (rad or m) for (arm joints, other joints)."""
         self.view = EnvView(sim)
         self.start_index = np.zeros(self.num_envs, dtype=np.int64)  # [N] pool row of each world's episode
         self.steps = np.zeros(self.num_envs, dtype=np.int64)  # [N] steps in the current episode
@@ -93,6 +99,8 @@ class StageEnv:
         self.finished: list[dict[str, Any]] = []
         """Episodes finished since the last :meth:`pop_finished`: ``success``, ``fail``, ``length``, ``return``."""
         sim.set_control_mode(control_mode)
+        if prior is not None and sim.control.action_type != "delta":
+            raise ConfigError("a primitive prior needs joint residual actions (action_type 'delta')", "prior")
         self.action_dim = sim.action_dim
         self.reset_worlds(np.arange(self.num_envs))
         self.obs_dim = self.observe().shape[1]
@@ -115,6 +123,8 @@ class StageEnv:
         if self.targets is not None:
             r = self.start_index[ids] if self.start_states is not None else np.zeros(len(ids), dtype=np.int64)
             self.view.set_target(self.targets[0][r], self.targets[1][r], ids)
+        if self.prior is not None:
+            self.prior.reset(ids)
         self.view.refresh()
         self.view.mark_start(ids, StateSnapshot.capture(sim))
         self.steps[ids] = 0
@@ -150,7 +160,10 @@ class StageEnv:
         """Step every world. Returns obs [N, D] (reset ones for finished worlds when ``auto_reset``), reward [N],
         terminated [N], truncated [N], success [N], terminal obs [N, D] and terminal states [N, S]."""
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.num_envs, self.action_dim), -1, 1)
-        safe_step(self.sim, a)
+        if self.prior is not None:
+            self._residual_step(a)
+        else:
+            safe_step(self.sim, a)
         self.view.refresh()
         rew, terms = self.reward(a)
         success, fail = self.evaluate()
@@ -176,6 +189,17 @@ class StageEnv:
             self.reset_worlds(ids)
             obs = self.observe()
         return obs, rew, terminated, truncated, success, term_obs, term_states
+
+    def _residual_step(self, a: np.ndarray) -> None:
+        """Joint targets = the prior's targets + ``residual_scale`` * action on the free joints (not cumulative)."""
+        sim = self.sim
+        free = sim.free_joint_ids
+        arm = np.isin(free, np.asarray(sim.layout.groups.get("arm", []), dtype=np.int64))
+        scale = np.where(arm, self.residual_scale[0], self.residual_scale[1])  # [A]
+        t = self.prior.targets()  # [N, J]
+        t[:, free] += a * scale
+        sim.set_joint_targets(t)
+        sim.step()
 
     def pop_stats(self) -> dict[str, float]:
         """Mean reward terms per step and success rate of finished episodes since the last call."""
