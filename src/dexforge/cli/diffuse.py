@@ -44,8 +44,8 @@ def register(app: typer.Typer) -> None:
     @sub.command("train")
     def train(data: Path = typer.Option(..., help="directory holding demos.npz"),
               out: Path = typer.Option(..., help="run directory"),
-              steps: int = typer.Option(1500, help="gradient steps per diffusion model"),
-              dyn_steps: int = typer.Option(1500, help="gradient steps for dynamics/inverse models"),
+              steps: int = typer.Option(1000, help="gradient steps per diffusion model"),
+              dyn_steps: int = typer.Option(600, help="gradient steps for dynamics/inverse models"),
               horizon: int = typer.Option(0, help="planning horizon (0: 32 for door, 16 otherwise)"),
               dim: int = typer.Option(32, help="U-Net base width"),
               json_out: bool = typer.Option(False, "--json")):
@@ -71,8 +71,10 @@ def register(app: typer.Typer) -> None:
                      scheduler: str = typer.Option("dpmsolver++"), steps: int = typer.Option(8),
                      guidance: str = typer.Option("hand", help="hand|model (model-written through fm + sandbox)"),
                      llm: str = typer.Option("", help="fm backend spec for --guidance model"),
+                     max_steps: int = typer.Option(0, help="cap the episode length (0: the task's 200 steps)"),
                      json_out: bool = typer.Option(False, "--json")):
         """Receding-horizon evaluation; prints {task, method, success_rate, ghost_l2, control_hz, episodes}."""
+        t0 = time.time()
         from dexforge.cli._common import echo_json
         from dexforge.diffusion.envs import get_task
         from dexforge.diffusion.evaluate import evaluate
@@ -80,6 +82,10 @@ def register(app: typer.Typer) -> None:
         from dexforge.utils.io import atomic_write_json, atomic_write_text
 
         spec = get_task(task)
+        if max_steps > 0:
+            import dataclasses
+
+            spec = dataclasses.replace(spec, episode_steps=max_steps)
         planner = Planner.from_run(run, method, cfg=PlanConfig(scheduler=scheduler, steps=steps))
         if guidance == "model" and method == "ours":
             from dexforge.diffusion.codegen import generate_guidance
@@ -91,6 +97,7 @@ def register(app: typer.Typer) -> None:
             atomic_write_text(run / f"guidance_{task}.py", gen.code)
         res = evaluate(planner, spec, seeds=seeds, tries=tries)
         res["guidance"] = guidance
+        res["seconds"] = round(time.time() - t0, 2)
         atomic_write_json(run / f"eval_{task}_{method}.json", res)
         if json_out:
             echo_json(res)

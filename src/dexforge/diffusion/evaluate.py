@@ -39,7 +39,7 @@ def run_episode(planner: Planner, task, env, seed: int) -> dict:
 
 def evaluate(planner: Planner, task, seeds: int = 5, tries: int = 1, seed0: int = 1000) -> dict:
     """Success over ``seeds`` × ``tries`` episodes (the paper: 10 × 3), as the CLI's JSON record."""
-    torch.set_num_threads(2)
+    torch.set_num_threads(1)
     env = make_env(task.env, max_episode_steps=task.episode_steps)
     eps = [run_episode(planner, task, env, seed0 + 97 * i + j) for i in range(seeds) for j in range(tries)]
     env.close()

@@ -91,6 +91,13 @@ class Planner:
         self.net.load_state_dict(bundle["models"][kind])
         self.net.eval().requires_grad_(False)
         self.kind = kind
+        # x0 clamp box in normalized coordinates: data range ± margin (states), [-1, 1] (actions)
+        rng = bundle.get("srange")
+        lo = torch.as_tensor(rng["lo"]) - 0.5 if rng else torch.full((sd,), -5.0)
+        hi = torch.as_tensor(rng["hi"]) + 0.5 if rng else torch.full((sd,), 5.0)
+        alo, ahi = torch.full((ad,), -1.0), torch.full((ad,), 1.0)
+        self.lo = {"joint": torch.cat([alo, lo]), "state": lo, "action": alo}[kind]
+        self.hi = {"joint": torch.cat([ahi, hi]), "state": hi, "action": ahi}[kind]
         self.weights = weights or GuidanceWeights()
         self.guidance_fn = guidance_fn
         self.params = int(sum(p.numel() for p in self.net.parameters()))
@@ -164,9 +171,9 @@ class Planner:
             if cond is not None and self.method in ("decision-diffuser", "diffusion-policy") and cfg.cfg_weight != 1.0:
                 eps_u = self.net(x, t, None)
                 eps = eps_u + cfg.cfg_weight * (eps - eps_u)
+            ab = acp[int(t)].float()
+            x0 = (x - (1 - ab).sqrt() * eps) / ab.sqrt()
             if efn is not None:
-                ab = acp[int(t)].float()
-                x0 = (x - (1 - ab).sqrt() * eps) / ab.sqrt()
                 with torch.enable_grad():
                     for _ in range(cfg.guide_iters):
                         x0 = x0.detach().requires_grad_(True)
@@ -174,8 +181,8 @@ class Planner:
                         (g,) = torch.autograd.grad(e, x0)
                         gn = g.flatten(1).norm(dim=1).clamp(min=1.0)[:, None, None]
                         x0 = x0 - cfg.guide_scale * g / gn
-                x0 = inpaint(x0.detach())
-                eps = (x - ab.sqrt() * x0) / (1 - ab).sqrt()
+            x0 = inpaint(torch.maximum(torch.minimum(x0.detach(), self.hi), self.lo))
+            eps = (x - ab.sqrt() * x0) / (1 - ab).sqrt()
             x = sched.step(eps, t, x).prev_sample
             x = inpaint(x)
         if efn is not None and B > 1:

@@ -23,13 +23,13 @@ class TrainConfig:
     """Planning horizon H (door 32, others 16)."""
     dim: int = 32
     """U-Net base channel width."""
-    mults: tuple[int, ...] = (1, 2, 4)
+    mults: tuple[int, ...] = (1, 2)
     """U-Net channel multipliers per resolution."""
     diffusion_steps: int = 100
     """Number of training diffusion steps N."""
-    steps: int = 1500
+    steps: int = 1000
     """Gradient steps per diffusion model."""
-    dyn_steps: int = 2000
+    dyn_steps: int = 600
     """Gradient steps for the dynamics and inverse-dynamics models."""
     batch: int = 32
     """Batch size."""
@@ -43,7 +43,7 @@ class TrainConfig:
     """Which diffusion models to train."""
     seed: int = 0
     """Torch / numpy seed."""
-    threads: int = 2
+    threads: int = 1
     """Torch CPU threads."""
     extra: dict = field(default_factory=dict)
     """Free-form notes stored with the checkpoint."""
@@ -157,7 +157,7 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
             if kind == "joint" and cfg.dyn_loss_weight > 0:
                 x0_hat = (xt - (1 - ab).sqrt() * eps) / ab.sqrt()
                 a_hat, s_hat = x0_hat[..., :ad], x0_hat[..., ad:]
-                w = ab.squeeze(-1)  # trust the x0 estimate only at low noise
+                w = (ab.squeeze(-1) > 0.5).float()  # trust the x0 estimate only at low noise
                 dl = ((dyn(s_hat[:, :-1], a_hat[:, :-1]) - s_hat[:, 1:]) ** 2).mean(-1)
                 loss = loss + cfg.dyn_loss_weight * (w * dl).mean()
             opt.zero_grad()
@@ -169,7 +169,9 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
         stats[f"{kind}_params"] = int(sum(p.numel() for p in net.parameters()))
         models[kind] = net.eval()
     stats["train_s"] = time.time() - t0
-    bundle = {"env": ds.env, "config": asdict(cfg), "snorm": snorm.state_dict(), "state_dim": sd, "action_dim": ad,
+    flat = snorm.norm(torch.as_tensor(ds.states.reshape(-1, sd)))
+    srange = {"lo": flat.min(0).values.numpy(), "hi": flat.max(0).values.numpy()}
+    bundle = {"env": ds.env, "config": asdict(cfg), "snorm": snorm.state_dict(), "srange": srange, "state_dim": sd, "action_dim": ad,
               "dyn": dyn.state_dict(), "inv": inv.state_dict(), "models": {k: v.state_dict() for k, v in models.items()},
               "stats": stats}
     if out is not None:
