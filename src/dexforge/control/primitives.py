@@ -180,24 +180,41 @@ class Hold(Primitive):
 
 
 class Approach(Primitive):
-    """Straight-line palm motion (slerped orientation) from the start pose to ``target`` (pos [M,3], quat [M,4]
-    per world, set by :meth:`set_goal`)."""
+    """Palm motion (slerped orientation) from the start pose to a goal pose (pos [N, 3], quat [N, 4]):
+    :meth:`set_goal`, or ``goal_fn(sim, ids) -> (pos [n, 3], quat [n, 4])`` evaluated at each episode start.
+
+    With ``standoff`` > 0 the palm first goes (in 60 % of the motion time) to the pre-grasp point
+    ``standoff`` m back along the goal's palm normal, then straight in along the normal.
+    """
 
     uses_arm = True
 
-    def __init__(self, sim, cfg=None):
+    def __init__(self, sim, cfg=None, *, goal_fn=None, standoff: float = 0.0):
         super().__init__(sim, cfg)
+        self.goal_fn = goal_fn
+        self.standoff = float(standoff)
         self.goal_pos = self.sim.palm_pos.copy()
         self.goal_quat = self.sim.palm_quat.copy()
 
     def set_goal(self, pos: np.ndarray, quat: np.ndarray, ids: np.ndarray) -> None:
         self.goal_pos[ids], self.goal_quat[ids] = pos, quat
 
+    def _reset(self, ids):
+        if self.goal_fn is not None:
+            self.set_goal(*self.goal_fn(self.sim, ids), ids)
+
     def _targets(self):
         u = self._ramp(self.cfg.move_steps)
         p0, q0 = self.start_palm[:, :3], self.start_palm[:, 3:]
-        pos = p0 + u[:, None] * (self.goal_pos - p0)
-        return self._palm_track(self.start_q.copy(), pos, _slerp(q0, self.goal_quat, u))
+        if self.standoff <= 0:
+            pos = p0 + u[:, None] * (self.goal_pos - p0)
+            return self._palm_track(self.start_q.copy(), pos, _slerp(q0, self.goal_quat, u))
+        normal = _rotate(self.goal_quat, np.tile([0.0, 0.0, 1.0], (len(u), 1)))  # [N, 3] palm normal
+        pre = self.goal_pos - self.standoff * normal
+        u1 = np.clip(u / 0.6, 0.0, 1.0)
+        u2 = np.clip((u - 0.6) / 0.4, 0.0, 1.0)[:, None]
+        pos = np.where(u2 > 0, pre + u2 * (self.goal_pos - pre), p0 + u1[:, None] * (pre - p0))
+        return self._palm_track(self.start_q.copy(), pos, _slerp(q0, self.goal_quat, u1))
 
 
 def closing_posture(sim, obj_point: np.ndarray, closure: float) -> np.ndarray:
@@ -254,12 +271,29 @@ class Grasp(Primitive):
 
 
 class _Squeeze(Primitive):
-    """Palm-space motion while the hand keeps (and tightens) its start grip."""
+    """Palm-space motion while the hand keeps (and tightens) its start grip.
+
+    With ``point_fn(sim) -> [N, 3]`` (the held object's point) the grasp synergy continues: hand targets
+    ramp toward :func:`closing_posture` around that point; without it every closed-ish joint moves
+    ``squeeze`` rad further from its range centre.
+    """
 
     uses_arm = True
     squeeze = 0.15
+    point_fn = None
+
+    def _reset(self, ids):
+        if self.point_fn is not None:
+            if not hasattr(self, "closed"):
+                self.closed = self.sim.robot_qpos_target.copy()
+            self.closed[ids] = closing_posture(self.sim, self.point_fn(self.sim), self.cfg.closure)[ids]
 
     def _hand(self, out):
+        if self.point_fn is not None:
+            u = self._ramp(self.cfg.close_steps)[:, None]
+            h = self.hand
+            out[:, h] = self.start_q[:, h] + u * (self.closed[:, h] - self.start_q[:, h])
+            return out
         lay = self.sim.layout
         q = self.start_q[:, self.hand]
         lo, hi = lay.joint_range[self.hand, 0], lay.joint_range[self.hand, 1]
@@ -281,8 +315,9 @@ class _Squeeze(Primitive):
 class Lift(_Squeeze):
     """The palm rises ``height`` m straight up while squeezing."""
 
-    def __init__(self, sim, height: float | None = None, cfg=None):
+    def __init__(self, sim, height: float | None = None, cfg=None, *, point_fn=None):
         super().__init__(sim, cfg)
+        self.point_fn = point_fn
         self.height = self.cfg.lift_height if height is None else float(height)
 
     def palm_goal(self, u):
@@ -292,12 +327,14 @@ class Lift(_Squeeze):
 class Translate(_Squeeze):
     """The palm translates by ``offset_fn(sim) -> [N, 3]`` (evaluated at episode start) while squeezing."""
 
-    def __init__(self, sim, offset_fn, cfg=None):
+    def __init__(self, sim, offset_fn, cfg=None, *, point_fn=None):
         super().__init__(sim, cfg)
+        self.point_fn = point_fn
         self.offset_fn = offset_fn
         self.offset = np.zeros((sim.num_envs, 3))
 
     def _reset(self, ids):
+        super()._reset(ids)
         self.offset[ids] = self.offset_fn(self.sim)[ids]
 
     def palm_goal(self, u):
@@ -308,19 +345,27 @@ class Articulate(_Squeeze):
     """The palm follows the articulated joint's motion: the arc about a hinge axis through its anchor or the
     slide axis, by ``amount`` (rad or m, signed toward the goal) while squeezing."""
 
-    def __init__(self, sim, obj: str, joint: str, amount: float, cfg=None, turn: float = 1.0):
+    def __init__(self, sim, obj: str, joint: str, amount: float | None = None, cfg=None, turn: float = 1.0, *,
+                 point_fn=None, goal_q: float | None = None):
         super().__init__(sim, cfg)
+        if (amount is None) == (goal_q is None):
+            raise ValueError("give exactly one of amount (relative travel) or goal_q (absolute joint value)")
+        self.point_fn = point_fn
+        self.obj, self.joint, self.goal_q = obj, joint, goal_q
+        self.travel = np.full(sim.num_envs, 0.0 if amount is None else float(amount))  # [N] per-episode travel
         model = sim.model
         jl = sim.layout.objects[obj].joints[joint]
         self.jid = int(np.flatnonzero(model.jnt_qposadr == jl.qpos_adr)[0])
         self.hinge = model.jnt_type[self.jid] == mujoco.mjtJoint.mjJNT_HINGE
-        self.amount = float(amount)
         self.turn = turn
         n = sim.num_envs
         self.axis = np.zeros((n, 3))
         self.anchor = np.zeros((n, 3))
 
     def _reset(self, ids):
+        super()._reset(ids)
+        if self.goal_q is not None:
+            self.travel[ids] = self.goal_q - self.sim.joint_qpos(self.obj, self.joint)[ids]
         for w in ids:
             d = self.sim.world_data(int(w))
             self.axis[w] = d.xaxis[self.jid]
@@ -329,9 +374,9 @@ class Articulate(_Squeeze):
     def palm_goal(self, u):
         p0, q0 = self.start_palm[:, :3], self.start_palm[:, 3:]
         if not self.hinge:
-            return p0 + self.axis * (self.amount * u)[:, None], q0
-        r = _axis_angle_quat(self.axis, self.amount * u)
-        turn = _axis_angle_quat(self.axis, self.turn * self.amount * u)  # the wrist turns less than the door
+            return p0 + self.axis * (self.travel * u)[:, None], q0
+        r = _axis_angle_quat(self.axis, self.travel * u)
+        turn = _axis_angle_quat(self.axis, self.turn * self.travel * u)  # the wrist turns less than the door
         return self.anchor + _rotate(r, p0 - self.anchor), quat_mul(turn, q0)
 
 
@@ -352,8 +397,9 @@ class Release(Primitive):
 class Rotate(_Squeeze):
     """The palm turns by ``angle`` rad about its own normal while squeezing."""
 
-    def __init__(self, sim, angle: float, cfg=None):
+    def __init__(self, sim, angle: float, cfg=None, *, point_fn=None):
         super().__init__(sim, cfg)
+        self.point_fn = point_fn
         self.angle = float(angle)
 
     def palm_goal(self, u):
@@ -419,8 +465,9 @@ class Sequence(Primitive):
 # ------------------------------------------------------------------------------------------- grasp poses
 
 
-FINGERS_TO_HINGE = 1.0
-"""+1: grasp door handles with the fingers pointing toward the hinge; -1: away from it."""
+FINGERS_TO_HINGE = -1.0
+"""+1: grasp door handles with the fingers pointing toward the hinge; -1: away from it (default: on the
+generated cabinet the arc then reached 1.21-1.44 rad vs 0.71-1.15 rad toward the hinge, docs/policy.md)."""
 
 
 def finger_frame(sim) -> tuple[np.ndarray, float]:

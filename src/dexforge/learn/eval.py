@@ -49,8 +49,9 @@ def _base_obs(sim) -> np.ndarray:
 
 
 def rollout_stage(stage: StageEnv, pool: np.ndarray, *, policy: Callable[[np.ndarray], np.ndarray] | None = None,
-                  plan_target: dict | None = None, record: bool = False) -> StageRollout:
-    """Run the stage once from every row of ``pool`` [M, S] with ``policy`` (RL) or ``plan_target`` (MP)."""
+                  plan_target: dict | list | None = None, record: bool = False) -> StageRollout:
+    """Run the stage once from every row of ``pool`` [M, S] with ``policy`` (RL) or ``plan_target`` (MP: a
+    stage target dict or a list of :class:`~dexforge.recipes.priors.PlanSegment`)."""
     sim, n = stage.sim, stage.num_envs
     m = len(pool)
     stage.start_states = np.asarray(pool, dtype=np.float64)
@@ -79,6 +80,7 @@ def rollout_stage(stage: StageEnv, pool: np.ndarray, *, policy: Callable[[np.nda
             succ = np.zeros(n, dtype=bool)
             done_len = np.full(n, stage.episode_steps)
             obs = stage.observe()
+            end_rows = np.zeros((n, pool.shape[1]))
             for t in range(stage.episode_steps):
                 a = np.asarray(policy(obs), dtype=np.float64).reshape(n, -1)
                 a[~alive] = 0.0  # finished worlds hold their targets
@@ -92,11 +94,15 @@ def rollout_stage(stage: StageEnv, pool: np.ndarray, *, policy: Callable[[np.nda
                 newly = alive & (term | trunc)
                 succ[newly] = s[newly]
                 done_len[newly] = t + 1
+                if newly.any():
+                    end_rows[newly] = sim.get_state()[newly]  # the state the episode ended in
                 alive &= ~newly
                 if not alive.any():
                     break
             stage.finished.clear()
         states = sim.get_state()
+        if plan_target is None:
+            states[~alive] = end_rows[~alive]
         success[rows] = succ[:k]
         ends[rows] = states[:k]
         lengths[rows] = done_len[:k]
@@ -110,50 +116,66 @@ def rollout_stage(stage: StageEnv, pool: np.ndarray, *, policy: Callable[[np.nda
     return StageRollout(success, ends, lengths, steps, failures, trajs)
 
 
-def _run_plans(stage: StageEnv, target: dict, record: bool, bufs, k: int):
-    """Plan per world (one plan per distinct start), execute all together; returns (ok [N], steps, failures)."""
-    from dexforge.control.motion_planning import execute_plan, plan_worlds
+def _segments(target) -> list:
+    """Plan segments of an MP stage: a list of :class:`~dexforge.recipes.priors.PlanSegment`, or one stage
+    target dict (planned as in :func:`~dexforge.control.motion_planning.plan_stage`)."""
+    if isinstance(target, list):
+        return target
+    from dexforge.control.targets import resolve_target_pose
+    from dexforge.recipes.priors import PlanSegment
+
+    return [PlanSegment(lambda sim, w: resolve_target_pose(sim.scene, sim.world_data(w), target),
+                        list(target.get("ignore_objects", ())), "goal")]
+
+
+def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps: int = 10):
+    """Plan each segment per world (one plan per distinct state) and execute them together, segment after
+    segment; a world whose plan fails stops there. Returns (ok [N], control steps, failure records)."""
+    from dexforge.control.motion_planning import PlanningError, describe_target, plan_to_pose
 
     sim, n = stage.sim, stage.num_envs
-    keys: dict[bytes, Any] = {}
-    plans, ok, failures = [], np.zeros(n, dtype=bool), []
-    qpos = sim.robot_qpos
-    for w in range(n):
-        key = np.round(np.concatenate([qpos[w], *[sim.object_pos(o)[w] for o in sim.object_names]]), 3).tobytes()
-        if key not in keys:
-            keys[key] = plan_worlds(sim, target, env_ids=[w])[0]
-        rec = keys[key]
-        if rec.success:
-            plans.append(rec.plan)
-            ok[w] = True
-        else:
-            plans.append(None)
-            failures.append(rec.as_dict())
-    ids = np.flatnonzero(ok)
-    if len(ids) == 0:
-        return ok, 0, failures
-    if not record:
-        res = execute_plan(sim, [plans[w] for w in ids], env_ids=ids)
-        return ok, int(res["control_steps"][0]), failures
-    # recorded execution: step the plan rows one control step at a time
+    ok, failures, total = np.ones(n, dtype=bool), [], 0
     obs_b, tgt_b, rew_b, st_b = bufs
-    arm = plans[ids[0]].joint_index
-    prev = sim.control.mode
-    sim.set_control_mode("arm")
-    horizon = max(len(plans[w].positions) for w in ids) + 20
-    for t in range(horizon):
-        targets = sim.targets.copy()
-        for w in ids:
-            p = plans[w]
-            targets[w, arm] = p.positions[min(t, len(p.positions) - 1)]
-        sim.set_joint_targets(targets)
-        sim.step()
-        stage.view.refresh()
-        rew, _ = stage.reward(np.zeros((n, stage.action_dim)))
-        obs_b.append(_base_obs(sim)[:k])
-        tgt_b.append(sim.robot_qpos_target[:k])
-        rew_b.append(rew[:k])
-        st_b.append(sim.get_state()[:k])
-    sim.set_control_mode(prev)
+    for seg in _segments(target):
+        cache: dict[bytes, Any] = {}
+        plans: dict[int, Any] = {}
+        qpos = sim.robot_qpos
+        for w in np.flatnonzero(ok):
+            key = np.round(np.concatenate([qpos[w], *[sim.object_pos(o)[w] for o in sim.object_names]]), 3).tobytes()
+            if key not in cache:
+                desc = f"{seg.name}: " + (describe_target(target) if isinstance(target, dict) else "stage goal")
+                try:
+                    pos, quat = seg.goal(sim, int(w))
+                    cache[key] = plan_to_pose(sim.scene, sim.world_data(int(w)), pos, quat,
+                                              ignore_objects=seg.ignore_objects, target_desc=desc)
+                except PlanningError as exc:
+                    cache[key] = {"success": False, "segment": seg.name, "reason": exc.reason, "message": str(exc)}
+            rec = cache[key]
+            if isinstance(rec, dict):
+                ok[w] = False
+                failures.append(rec)
+            else:
+                plans[int(w)] = rec
+        if not plans:
+            break
+        arm = next(iter(plans.values())).joint_index
+        prev = sim.control.mode
+        sim.set_control_mode("arm")
+        horizon = max(len(p.positions) for p in plans.values()) + settle_steps
+        for t in range(horizon):
+            targets = sim.targets.copy()
+            for w, p in plans.items():
+                targets[w, arm] = p.positions[min(t, len(p.positions) - 1)]
+            sim.set_joint_targets(targets)
+            sim.step()
+            if record:
+                stage.view.refresh()
+                rew, _ = stage.reward(np.zeros((n, stage.action_dim)))
+                obs_b.append(_base_obs(sim)[:k])
+                tgt_b.append(sim.robot_qpos_target[:k])
+                rew_b.append(rew[:k])
+                st_b.append(sim.get_state()[:k])
+        sim.set_control_mode(prev)
+        total += horizon
     stage.view.refresh()
-    return ok, horizon, failures
+    return ok, total, failures

@@ -71,9 +71,14 @@ class TrainOptions:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     weights: dict[str, dict[str, float]] = field(default_factory=dict)
     """Per stage name: reward term weights overriding the code's ``WEIGHTS``."""
-    ee_control: bool = True
-    """RL stages that move the arm act in palm-space deltas (``ee_delta``, IK per step) instead of joint
-    deltas: far fewer samples on this CPU; hand-only stages always use joint deltas."""
+    prior: bool = True
+    """RL stages act as a bounded joint residual on the stage's primitive (:func:`~dexforge.recipes.priors.
+    primitive_for`; ``no_subgoal``: the primitives chained on a schedule); zero residual = the primitive."""
+    residual_scale: tuple[float, float] = (0.02, 0.15)
+    """Residual at action 1 (rad) for (arm joints, other joints)."""
+    ee_control: bool = False
+    """Without a prior: RL stages that move the arm act in palm-space deltas (``ee_delta``, IK per step)
+    instead of joint deltas; hand-only stages always use joint deltas."""
 
 
 @dataclass
@@ -88,6 +93,8 @@ class RunStage:
     success_text: str
     target: dict[str, Any] | None
     facts: StageFacts
+    substages: list[RunStage] | None = None
+    """``no_subgoal``: the task's stages (their targets build the whole-task primitive schedule)."""
 
 
 def mode_stages(cfg, mode: str, sim) -> list[RunStage]:
@@ -100,8 +107,10 @@ def mode_stages(cfg, mode: str, sim) -> list[RunStage]:
     if mode == "no_subgoal":
         last = cfg.stages[-1]
         whole = StageFacts(**{**facts[-1].to_dict(), "actions": [f.to_dict() for f in facts], "has_target": False})
+        subs = [RunStage(st.name or st.instruction, st.instruction, "RL", "both", STAGE_STEPS, str(st.success or ""),
+                         st.target, f) for st, f in zip(cfg.stages, facts, strict=True)]
         return [RunStage("task", cfg.instruction or "; ".join(s.instruction for s in cfg.stages), "RL", "both",
-                         TASK_STEPS, str(last.success or ""), None, whole)]
+                         TASK_STEPS, str(last.success or ""), None, whole, subs)]
     out = []
     for st, f in zip(cfg.stages, facts, strict=True):
         method = st.method if mode == "motion_planning" else "RL"
@@ -118,14 +127,15 @@ def _action_type(rs: RunStage, opts: TrainOptions, sim) -> str:
 
     arm = set(sim.layout.groups.get("arm", np.zeros(0)).tolist())
     moves_arm = bool(arm & set(free_joints(sim.layout, rs.control_mode).tolist()))
-    return "ee_delta" if (opts.ee_control and moves_arm and rs.method == "RL") else "delta"
+    return "ee_delta" if (opts.ee_control and not opts.prior and moves_arm and rs.method == "RL") else "delta"
 
 
-def _targets_for_pool(sim, target: dict | None, pool: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Target palm pose [M, 3], [M, 4] for each start state (the target moves with the objects)."""
-    if not target:
+def _targets_for_pool(sim, rs: RunStage, pool: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Target palm pose [M, 3], [M, 4] for each start state (:func:`~dexforge.recipes.priors.stage_goal`:
+    the grasp pose for approach stages; it moves with the objects)."""
+    if not rs.target:
         return None
-    from dexforge.control.targets import resolve_target_pose
+    from dexforge.recipes.priors import stage_goal
 
     m, n = len(pool), sim.num_envs
     pos, quat = np.zeros((m, 3)), np.zeros((m, 4))
@@ -135,9 +145,10 @@ def _targets_for_pool(sim, target: dict | None, pool: np.ndarray) -> tuple[np.nd
         rows = np.arange(s, min(s + n, m))
         sim.set_state(pool[rows], np.arange(len(rows)))
         for j, r in enumerate(rows):
-            key = np.round(np.concatenate([sim.object_pos(o)[j] for o in sim.object_names] or [np.zeros(1)]), 3).tobytes()
+            key = np.round(np.concatenate([sim.robot_qpos[j]] + [sim.object_pos(o)[j] for o in sim.object_names]),
+                           3).tobytes()
             if key not in cache:
-                cache[key] = resolve_target_pose(sim.scene, sim.world_data(j), target)
+                cache[key] = stage_goal(sim, j, rs)
             pos[r], quat[r] = cache[key]
     sim.set_state(saved)
     return pos, quat
@@ -161,6 +172,7 @@ class TaskRunner:
         self.stages = mode_stages(self.cfg, self.opts.mode, self.sim)
         self._client = client
         self.init_state = self.sim.get_state()[:1].copy()  # [1, S] (scene reset; randomised per world on reset)
+        self.init_q = self.sim.robot_qpos_target[0].copy()  # [J] initial joint targets (open hand)
 
     @property
     def client(self):
@@ -179,12 +191,26 @@ class TaskRunner:
         self.sim.set_control_mode(rs.control_mode, action_type=_action_type(rs, self.opts, self.sim))
         if fns is None:
             fns = load_stage_functions(self.load_code(k), self.opts.weights.get(rs.name))
-        targets = _targets_for_pool(self.sim, rs.target, pool) if (pool is not None and rs.target) else None
-        if targets is None and rs.target:
-            targets = _targets_for_pool(self.sim, rs.target, self.sim.get_state()[:1])
-            pool = self.sim.get_state()[:1] if pool is None else pool
+        if pool is None and rs.target:
+            self.sim.reset()
+            pool = self.sim.get_state()[:1]
+        targets = _targets_for_pool(self.sim, rs, pool) if (pool is not None and rs.target) else None
+        prior = self.primitive_for(k) if (rs.method == "RL" and self.opts.prior) else None
         return StageEnv(self.sim, fns, control_mode=rs.control_mode, episode_steps=rs.episode_steps,
-                        start_states=pool, targets=targets, seed=self.opts.seed + k)
+                        start_states=pool, targets=targets, seed=self.opts.seed + k, prior=prior,
+                        residual_scale=tuple(self.opts.residual_scale))
+
+    def primitive_for(self, k: int):
+        """The primitive prior of stage ``k`` (every mode; ``no_subgoal``: the stage primitives on a schedule)."""
+        from dexforge.recipes.priors import primitive_for
+
+        return primitive_for(self.sim, self.stages[k], self.init_q)
+
+    def plan_for(self, k: int):
+        """Plan segments of motion-planning stage ``k`` (stand-off, then final approach / lift, then carry)."""
+        from dexforge.recipes.priors import plan_segments
+
+        return plan_segments(self.stages[k])
 
     def start_pool(self, k: int) -> np.ndarray | None:
         """Start states of stage k: None (scene reset) for the first, else stage k-1's successful end states."""
@@ -267,7 +293,7 @@ class TaskRunner:
             if rs.method == "RL":
                 ro = rollout_stage(env, pool_in, policy=StagePolicy(sdir))
             else:
-                ro = rollout_stage(env, pool_in, plan_target=rs.target)
+                ro = rollout_stage(env, pool_in, plan_target=self.plan_for(k))
                 row["plan_failures"] = ro.plan_failures[:3]
             ends = ro.end_states[ro.success]
             sdir.mkdir(parents=True, exist_ok=True)
@@ -306,7 +332,7 @@ class TaskRunner:
                     raise PolicyError(f"stage {k} ({rs.name}) has no trained model; run `dexforge train` first")
                 ro = rollout_stage(env, pool, policy=StagePolicy(self.stage_dir(k)), record=record)
             else:
-                ro = rollout_stage(env, pool, plan_target=rs.target, record=record)
+                ro = rollout_stage(env, pool, plan_target=self.plan_for(k), record=record)
             env_steps += ro.env_steps
             per_stage.append({"stage": rs.name, "method": rs.method, "entered": int(len(pool)),
                               "succeeded": int(ro.success.sum()), "success_rate": round(ro.success_rate, 4)})
