@@ -173,7 +173,7 @@ def test_guided_sampling_moves_hinge_toward_goal(bundle, demos):
     free = Planner(bundle, "diffuser-inpaint", cfg=PlanConfig(steps=4))
     free.method = "diffuser-free"  # no inpainted goal, no guidance
     _, p_free = Planner.plan(free, s0, task, generator=gen())
-    guided = Planner(bundle, "diffuser-guided", cfg=PlanConfig(steps=4, samples=1, guide_scale=2.0, guide_iters=3))
+    guided = Planner(bundle, "diffuser-guided", cfg=PlanConfig(steps=4, samples=1, guide_scale=0.3, guide_iters=3))
     _, p_g = guided.plan(s0, task, generator=gen())
     assert abs(p_g[-1, 28] - task.goal) < abs(p_free[-1, 28] - task.goal)
 

@@ -36,8 +36,8 @@ class PlanConfig:
     """Denoising steps at inference."""
     samples: int = 4
     """Candidates per plan for guided methods (lowest energy wins)."""
-    guide_scale: float = 0.5
-    """Step size λ of the x0 guidance update."""
+    guide_scale: float = 0.1
+    """Step size λ of the x0 guidance update, as the per-entry RMS shift in normalized units."""
     guide_iters: int = 2
     """Gradient steps on x0 per denoising step."""
     cfg_weight: float = 1.5
@@ -179,7 +179,7 @@ class Planner:
                         x0 = x0.detach().requires_grad_(True)
                         e = efn(self._split(x0), ctx).sum()
                         (g,) = torch.autograd.grad(e, x0)
-                        gn = g.flatten(1).norm(dim=1).clamp(min=1.0)[:, None, None]
+                        gn = g.flatten(1).pow(2).mean(1).sqrt().clamp(min=1e-8)[:, None, None]  # per-entry RMS
                         x0 = x0 - cfg.guide_scale * g / gn
             x0 = inpaint(torch.maximum(torch.minimum(x0.detach(), self.hi), self.lo))
             eps = (x - ab.sqrt() * x0) / (1 - ab).sqrt()
