@@ -186,7 +186,8 @@ def lexical_overlap(text: str, previous: list[set[str]]) -> float:
     return float(np.mean([len(w & p) / max(len(w | p), 1) for p in previous]))
 
 
-def _novelty_pick(cands, used: list[dict], rng: np.random.Generator, explore: float = 0.0):
+def _ranked(cands, used: list[dict], rng: np.random.Generator):
+    """Candidates sorted most-novel first (fewest uses of the family and objects, small random tie-break)."""
     fam_count: dict[str, int] = {}
     asset_count: dict[str, int] = {}
     seen = set()
@@ -195,27 +196,31 @@ def _novelty_pick(cands, used: list[dict], rng: np.random.Generator, explore: fl
         for a in u.get("assets", [])[:2]:  # role objects (a trailing context object matters less)
             asset_count[a] = asset_count.get(a, 0) + 1
         seen.add((u.get("template", ""), tuple(sorted(u.get("assets", [])))))
-    best, best_score = None, -math.inf
+    scored = []
     for fam, objs in cands:
         ids = [o["id"] for o in objs]
         score = -3.0 * fam_count.get(fam.id, 0) - 4.0 * sum(asset_count.get(i, 0) for i in ids)
         if (fam.id, tuple(sorted(ids))) in seen:
             score -= 50.0
-        score += float(rng.uniform(0, 2.0 + explore))
-        if score > best_score:
-            best, best_score = (fam, objs), score
-    return best
+        scored.append((score + float(rng.uniform(0, 2.0)), fam, objs))
+    scored.sort(key=lambda t: -t[0])
+    return [(f, o) for _, f, o in scored]
 
 
 def propose(objects: list[dict], *, seed: int, used: list[dict] | None = None,
-            avoid_assets: set[str] | None = None, explore: float = 0.0) -> dict:
-    """One proposal that is novel relative to ``used`` (earlier proposals' template + assets)."""
+            avoid_assets: set[str] | None = None, rank: int = 0, phrasing_rank: int = 0) -> dict:
+    """One proposal that is novel relative to ``used`` (earlier proposals' template + assets).
+
+    ``rank`` k picks the k-th most novel combination (independent samples explore distinct tasks); the
+    phrasing is the one sharing the fewest words with the batch's earlier descriptions.
+    """
     rng = np.random.default_rng(seed)
     pool = [o for o in objects if not avoid_assets or o["id"] not in avoid_assets]
     cands = enumerate_candidates(pool)
     if not cands:
         raise ValueError("the object library supports no task family (need graspable objects at least)")
-    fam, objs = _novelty_pick(cands, used or [], rng, explore)
+    ranked = _ranked(cands, used or [], rng)
+    fam, objs = ranked[min(rank, len(ranked) - 1)]
     ctx = None
     if rng.random() < 0.5:
         extras = [o for o in pool if small_graspable(o) and o["id"] not in {x["id"] for x in objs}]
@@ -226,7 +231,8 @@ def propose(objects: list[dict], *, seed: int, used: list[dict] | None = None,
     fmt = {"a": words(objs[0]), "b": words(objs[1]) if len(objs) > 1 else "",
            "part": part_word(objs[-1]) if fam.id in ("open", "close", "store_in", "press") else ""}
     scores = [lexical_overlap(ph.format(**fmt), previous) + float(rng.uniform(0, 0.02)) for ph in fam.phrasings]
-    return build_proposal(fam, objs, rng, context_obj=ctx, phrasing=int(np.argmin(scores)))
+    order = np.argsort(scores)
+    return build_proposal(fam, objs, rng, context_obj=ctx, phrasing=int(order[min(phrasing_rank, len(order) - 1)]))
 
 
 # --------------------------------------------------------------------------------- instruction expansion

@@ -51,7 +51,7 @@ class GenerateOptions:
     resume: bool = False
     render: bool = True
     """False skips the PNG renders (tests/benchmarks of the checks only)."""
-    proposal_samples: int = 4
+    proposal_samples: int = 12
     """Independent proposals drawn per task; the most novel one (vs. the batch) is kept."""
     novelty_encoder: bool = True
     """Measure novelty with all-MiniLM-L6-v2 when the ``text`` extra is installed (else word overlap)."""

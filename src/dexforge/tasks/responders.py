@@ -18,6 +18,9 @@ import yaml
 
 from dexforge.fm import FMRequest, register_responder
 
+PHRASINGS_PER_TASK = 3
+"""Samples per (family, objects) combination: its 3 wordings least like the batch so far."""
+
 
 def _yaml_block(obj) -> str:
     return "```yaml\n" + yaml.safe_dump(obj, sort_keys=False, width=100) + "```\n"
@@ -35,11 +38,12 @@ def answer_task_propose(req: FMRequest) -> str:
     from dexforge.tasks.generator import propose
 
     ctx = _ctx(req)
-    seed = int(ctx.get("seed", 0)) * 7919 + int(req.attempt) * 104729 + int(req.sample)
+    seed = int(ctx.get("seed", 0)) * 7919 + int(req.attempt) * 104729
     avoid = set(ctx.get("unavailable", ()))
-    # independent samples explore further from the greedy most-novel choice
+    # independent samples: the next most novel combinations, each in its PHRASINGS least-overlapping wordings
+    k = int(req.sample)
     return _yaml_block(propose(ctx["objects"], seed=seed, used=ctx.get("used", []), avoid_assets=avoid,
-                               explore=3.0 * int(req.sample)))
+                               rank=k // PHRASINGS_PER_TASK, phrasing_rank=k % PHRASINGS_PER_TASK))
 
 
 @register_responder("task_propose_instruction")
