@@ -24,6 +24,7 @@ def main() -> None:
     ap.add_argument("--num-envs", type=int, default=32)
     ap.add_argument("--n-success", type=int, default=32)
     ap.add_argument("--episodes", type=int, default=32)
+    ap.add_argument("--pool-episodes", type=int, default=16)
     ap.add_argument("--modes", default="no_subgoal,subgoals,freeze_dofs,motion_planning")
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--work", default="/tmp/dexforge_bench_policy")
@@ -46,7 +47,7 @@ def main() -> None:
             row = {"task": key, "mode": mode, "timesteps_per_stage": a.timesteps, "num_envs": a.num_envs}
             try:
                 r = TaskRunner(task_dir, TrainOptions(mode=mode, timesteps=a.timesteps, num_envs=a.num_envs,
-                                                      progress=False))
+                                                      pool_episodes=a.pool_episodes, progress=False))
                 tr = r.train()
                 ev = r.evaluate(a.episodes)
                 row.update(train_env_steps=tr["train_env_steps"], success_rate=ev["success_rate"],
@@ -56,7 +57,7 @@ def main() -> None:
                     res = r.chain(max(a.n_success * 2, a.num_envs))
                     n = int(round(res["success_rate"] * res["episodes"]))
                     steps += res["env_steps"]
-                row.update(successes=n, env_steps_to_successes=steps)
+                row.update(successes=n, reached_n=n >= a.n_success, env_steps_to_successes=steps)
             except Exception as exc:  # noqa: BLE001 - a benchmark row records failures
                 row["error"] = f"{type(exc).__name__}: {exc}"[:400]
             row["seconds"] = round(time.perf_counter() - t0, 1)

@@ -160,12 +160,26 @@ def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps
             break
         arm = next(iter(plans.values())).joint_index
         prev = sim.control.mode
-        sim.set_control_mode("arm")
-        horizon = max(len(p.positions) for p in plans.values()) + settle_steps
+        sim.set_control_mode("both")  # the arm follows the plan; the hand servos hold their targets (a grip
+        # keeps squeezing; freezing the fingers at their measured angles would let a held object slip)
+        pre = int(getattr(seg, "pre_steps", 0))
+        horizon = max(len(p.positions) for p in plans.values()) + settle_steps + pre
+        hand0, closed, hand = sim.targets.copy(), None, None
+        if getattr(seg, "squeeze_point", None) is not None:
+            from dexforge.control.primitives import PrimitiveConfig, closing_posture
+
+            pc = PrimitiveConfig()
+            hand = np.setdiff1d(sim.layout.groups.get("hand", np.zeros(0, np.int64)),
+                                sim.layout.groups.get("wrist", np.zeros(0, np.int64)))
+            closed = closing_posture(sim, seg.squeeze_point(sim), pc.closure)  # [N, J]
         for t in range(horizon):
             targets = sim.targets.copy()
             for w, p in plans.items():
-                targets[w, arm] = p.positions[min(t, len(p.positions) - 1)]
+                targets[w, arm] = p.positions[min(max(t - pre, 0), len(p.positions) - 1)]
+            if closed is not None:
+                u = min((t + 1) / pc.close_steps, 1.0)
+                rows = np.asarray(list(plans), dtype=np.int64)
+                targets[np.ix_(rows, hand)] = (hand0 + u * (closed - hand0))[np.ix_(rows, hand)]
             sim.set_joint_targets(targets)
             sim.step()
             if record:

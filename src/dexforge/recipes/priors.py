@@ -39,6 +39,11 @@ class PlanSegment:
     ignore_objects: list[str] = field(default_factory=list)
     """Objects the collision check ignores (final approach, held object)."""
     name: str = ""
+    squeeze_point: Callable[[object], np.ndarray] | None = None
+    """``sim -> [N, 3]``: a held object's point; while the segment runs the hand keeps closing around it
+    (grasp synergy, :func:`~dexforge.control.primitives.closing_posture`) instead of holding its targets."""
+    pre_steps: int = 0
+    """Control steps the arm holds at the start (the grip builds up before a held object is lifted)."""
 
 
 def _goal_kind(rs) -> str:
@@ -83,9 +88,10 @@ def plan_segments(rs) -> list[PlanSegment]:
                 PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt), [str(obj)], "final_approach")]
     if kind == "carry":
         held = [str(rs.facts.object)]
+        pt = _object_point(rs.facts)
         return [PlanSegment(lambda sim, w: (sim.palm_pos[w] + np.array([0.0, 0.0, CARRY_LIFT]), sim.palm_quat[w].copy()),
-                            held, "lift"),
-                PlanSegment(lambda sim, w: stage_goal(sim, w, rs), held, "carry")]
+                            held, "lift", pt, pre_steps=15),
+                PlanSegment(lambda sim, w: stage_goal(sim, w, rs), held, "carry", pt)]
     return [PlanSegment(lambda sim, w: stage_goal(sim, w, rs), [], "goal")]
 
 
