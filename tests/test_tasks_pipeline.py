@@ -86,6 +86,31 @@ def test_instruction_substitutes_missing_object_without_over_expanding():
     assert r.objects[0].asset == "articulated/microwave" and r.joint_requirements() == {"microwave": "closed"}
 
 
+@pytest.mark.parametrize(
+    "instruction,template,roles,substituted",
+    [
+        # a compound instruction is the most complete task it names, roles in textual order
+        ("grab the pear and put it in the bowl", "place_in", ["fruit", "everyday/bowl"], "pear"),
+        ("take the tennis ball and drop it into the mug", "place_in", ["everyday/tennis_ball", "everyday/mug"], None),
+        ("put the mango in the bowl", "place_in", ["fruit", "everyday/bowl"], "mango"),
+        ("lift the block and stack it on the book", "stack", ["everyday/block", "everyday/book"], None),
+    ],
+)
+def test_compound_instructions_keep_roles_in_order(instruction, template, roles, substituted):
+    lib = library_context()
+    p = propose_from_instruction(get_client("heuristic"), instruction, library=lib,
+                                 robot=robot_context("ur10e_shadow"), seed=1)
+    assert p.template == template
+    got = [o.asset for o in p.objects]
+    assert len(got) == len(roles)
+    for asset, want in zip(got, roles, strict=True):
+        assert asset == want or lib_category(lib, asset) == want, (got, roles)
+    if substituted:
+        assert any(substituted in s for s in p.substitutions)
+    else:
+        assert not p.substitutions
+
+
 def lib_category(lib, asset):
     return next(o["category"] for o in lib if o["id"] == asset)
 

@@ -312,39 +312,69 @@ def _substitute(noun: str, objects: list[dict], pred) -> tuple[dict | None, str]
     return None, ""
 
 
+def _noun_positions(instruction: str, nouns: list[str]) -> list[tuple[int, str]]:
+    low = instruction.lower()
+    out = []
+    for n in dict.fromkeys(nouns):
+        m = re.search(r"\b" + re.escape(n) + r"\b", low)
+        if m:
+            out.append((m.start(), n))
+    return out
+
+
+def _pick_family(low: str) -> str:
+    """The most complete task the instruction asks for: 'grab the apple and put it in the bowl' is a
+    place task (grabbing is one of its steps), so families are ranked, not taken in textual order."""
+    present = []
+    for rank, (keys, fid) in enumerate(VERBS):
+        if any(re.search(r"\b" + re.escape(k) + r"\b", low) for k in keys):
+            present.append((rank, fid))
+    return min(present)[1] if present else "lift"
+
+
 def expand_instruction(instruction: str, objects: list[dict], *, seed: int) -> dict:
-    """A proposal that does what the instruction asks and no more, with substitutions noted."""
+    """A proposal that does what the instruction asks and no more, with substitutions noted.
+
+    Roles (manipulated object, container/target, ...) are filled in the order the instruction names
+    things; a named thing the library lacks is replaced by the nearest library object that can play the
+    role (same kind, same category, closest name), and the substitution is noted."""
     rng = np.random.default_rng(seed)
     low = instruction.lower()
-    fam_id, verb_words = "lift", set()
-    best = len(low) + 1
-    for keys, fid in VERBS:
-        for k in keys:
-            m = re.search(r"\b" + re.escape(k) + r"\b", low)
-            if m and m.start() < best:
-                best, fam_id = m.start(), fid
+    fam_id = _pick_family(low)
+    verb_words: set[str] = set()
     for keys, _ in VERBS:
         verb_words.update(w for k in keys for w in k.split())
-    mentioned = [o for _, o in _mentions(instruction, objects)]
+    mentioned = _mentions(instruction, objects)
     fam = FAMILY_BY_ID[fam_id]
-    if fam_id == "place_in" and len(mentioned) >= 2 and FAMILY_BY_ID["store_in"].roles[1][1](mentioned[1]):
-        fam = FAMILY_BY_ID["store_in"]
-    if fam_id == "place_in" and len(mentioned) >= 2 and not FAMILY_BY_ID["place_in"].roles[1][1](mentioned[1]) \
-            and FAMILY_BY_ID["stack"].roles[1][1](mentioned[1]):
-        fam = FAMILY_BY_ID["stack"]
-    notes: list[str] = []
     unknown = _unknown_nouns(instruction, objects, verb_words)
+    # everything the instruction names, in textual order: ("obj", dict) or ("noun", str)
+    named: list[tuple[int, str, object]] = [(i, "obj", o) for i, o in mentioned]
+    named += [(i, "noun", n) for i, n in _noun_positions(instruction, unknown)]
+    named.sort(key=lambda t: t[0])
+    ordered_objs = [o for _, kind, o in named if kind == "obj"]
+    if fam_id == "place_in" and len(named) >= 2:
+        second = ordered_objs[1] if len(ordered_objs) >= 2 else None
+        if second is not None and FAMILY_BY_ID["store_in"].roles[1][1](second):
+            fam = FAMILY_BY_ID["store_in"]
+        elif second is not None and not FAMILY_BY_ID["place_in"].roles[1][1](second) \
+                and FAMILY_BY_ID["stack"].roles[1][1](second):
+            fam = FAMILY_BY_ID["stack"]
+    notes: list[str] = []
     chosen: list[dict] = []
     for r, (role, pred) in enumerate(fam.roles):
-        match = next((o for o in mentioned if pred(o) and o not in chosen), None)
-        if match is None:
-            for noun in list(unknown):
-                sub, why = _substitute(noun, objects, pred)
+        match = None
+        for k, (_, kind, thing) in enumerate(named):
+            if kind == "obj":
+                if pred(thing) and thing not in chosen:
+                    match = thing
+            else:
+                sub, why = _substitute(str(thing), objects, pred)
                 if sub is not None and sub not in chosen:
                     match = sub
-                    unknown.remove(noun)
-                    notes.append(f"'{noun}' is not in the object library; using {sub['id']} instead ({why})")
-                    break
+                    notes.append(f"'{thing}' is not in the object library; using {sub['id']} instead ({why})")
+            if match is not None:
+                del named[k]
+                break
         if match is None:
             pool = [o for o in objects if pred(o) and o not in chosen]
             if r > 0 and chosen:
