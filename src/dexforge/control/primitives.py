@@ -48,6 +48,10 @@ class PrimitiveConfig:
     """Largest arm joint-target change per control step (rad)."""
     damping: float = 0.05
     """Damping of the least-squares IK."""
+    integral: float = 0.0
+    """Integral gain of the palm tracking (per control step, on the joint-space step): removes the steady
+    error a P step on the measured joints leaves against gravity sag (~2 cm on a sideways-reaching UR10e);
+    0 = P only."""
 
 
 def _quat_err(q_des: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -100,6 +104,11 @@ class PalmController:
         self.site = int(lay.palm_site_id)
         self._jp = np.zeros((3, self.model.nv))
         self._jr = np.zeros((3, self.model.nv))
+        self._acc = np.zeros((sim.num_envs, len(self.arm)))  # [N, A] integral of the joint steps
+
+    def reset(self, ids: np.ndarray) -> None:
+        """Clear the integral term of worlds ``ids``."""
+        self._acc[ids] = 0.0
 
     def jacobians(self, ids: np.ndarray) -> np.ndarray:
         """Palm Jacobians [n, 6, A] (linear rows first) of worlds ``ids`` w.r.t. the arm joints."""
@@ -125,6 +134,9 @@ class PalmController:
         lam = c.damping**2 * np.eye(6)
         dq = np.einsum("nja,nj->na", jac, np.linalg.solve(jac @ jac.transpose(0, 2, 1) + lam, e[..., None])[..., 0])
         dq = np.clip(dq, -c.max_joint_step, c.max_joint_step)
+        if c.integral > 0:
+            self._acc[ids] = np.clip(self._acc[ids] + c.integral * dq, -0.2, 0.2)
+            return arm_targets + dq + self._acc[ids]
         return arm_targets + dq
 
 
@@ -150,6 +162,8 @@ class Primitive:
         self.t[ids] = 0
         self.start_q[ids] = self.sim.robot_qpos_target[ids]
         self.start_palm[ids] = self.sim.palm_pose[ids]
+        if self._ctl is not None:
+            self._ctl.reset(ids)
         self._reset(ids)
 
     def _reset(self, ids: np.ndarray) -> None:
@@ -470,6 +484,13 @@ FINGERS_TO_HINGE = -1.0
 generated cabinet the arc then reached 1.21-1.44 rad vs 0.71-1.15 rad toward the hinge, docs/policy.md)."""
 
 
+FREE_REACH = float(__import__("os").environ.get("DXF_REACH", 0.35))
+"""Free objects: the object point sits this fraction of the finger length along the fingers from the palm
+site (over the proximal phalanges: a power grasp that wraps fingers and thumb around it)."""
+FREE_GAP = float(__import__("os").environ.get("DXF_GAP", 0.01))
+"""Free objects: metres between the object's surface (half its extent along the palm normal) and the palm."""
+
+
 def finger_frame(sim) -> tuple[np.ndarray, float]:
     """Unit finger direction [3] in the palm frame (mean non-thumb fingertip at the scene's initial posture,
     projected onto the palm plane) and the mean fingertip distance from the palm site (m)."""
@@ -483,6 +504,36 @@ def finger_frame(sim) -> tuple[np.ndarray, float]:
     v = tips.mean(0)
     v[2] = 0.0
     return v / np.linalg.norm(v), float(np.linalg.norm(tips, axis=-1).mean())
+
+
+def extent_along(model, data, geom_ids: np.ndarray, n: np.ndarray) -> tuple[float, float]:
+    """(min, max) of the geoms' points projected on the unit direction ``n`` [3] (world): exact support of
+    spheres, capsules, cylinders, boxes and meshes (its vertices); other types use their bounding box."""
+    G = mujoco.mjtGeom
+    lo, hi = np.inf, -np.inf
+    for g in np.asarray(geom_ids, dtype=int):
+        c = data.geom_xpos[g] @ n
+        rot = data.geom_xmat[g].reshape(3, 3)
+        ln = rot.T @ n  # [3] direction in the geom frame
+        t, sz = model.geom_type[g], model.geom_size[g]
+        if t == G.mjGEOM_SPHERE:
+            h = sz[0]
+        elif t in (G.mjGEOM_CAPSULE, G.mjGEOM_CYLINDER):
+            ax = abs(ln[2])
+            rad = sz[0] * (1.0 if t == G.mjGEOM_CAPSULE else np.sqrt(max(0.0, 1 - ax * ax)))
+            h = sz[1] * ax + rad
+        elif t == G.mjGEOM_BOX:
+            h = float(np.abs(sz * ln).sum())
+        elif t == G.mjGEOM_MESH and model.geom_dataid[g] >= 0:
+            m = model.geom_dataid[g]
+            v = model.mesh_vert[model.mesh_vertadr[m] : model.mesh_vertadr[m] + model.mesh_vertnum[m]]  # [V, 3]
+            p = v @ ln
+            lo, hi = min(lo, c + float(p.min())), max(hi, c + float(p.max()))
+            continue
+        else:
+            h = float(np.abs(model.geom_aabb[g, 3:] * ln).sum())
+        lo, hi = min(lo, c - h), max(hi, c + h)
+    return float(lo), float(hi)
 
 
 def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -522,9 +573,12 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
             from dexforge.control.targets import geoms_aabb
 
             lo, hi = geoms_aabb(sim.model, data, obj.geom_ids)
-            size = float(np.abs((hi - lo) @ rot[:, 2]) / 2)
             centre = (lo + hi) / 2
-        depth = size + 0.01
+            a, b = extent_along(sim.model, data, obj.geom_ids, rot[:, 2])
+            size = 0.5 * (b - a)
+            centre = centre + (0.5 * (a + b) - centre @ rot[:, 2]) * rot[:, 2]  # centred along the normal
+        depth = size + FREE_GAP
+        reach = FREE_REACH * flen
     grip = rot @ np.array([fdir[0] * reach, fdir[1] * reach, depth])
     pos = centre - grip - standoff * rot[:, 2]
     q = np.zeros(4)

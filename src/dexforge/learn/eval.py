@@ -137,6 +137,9 @@ def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps
     ok, failures, total = np.ones(n, dtype=bool), [], 0
     obs_b, tgt_b, rew_b, st_b = bufs
     for seg in _segments(target):
+        if getattr(seg, "cartesian", False):
+            total += _run_cartesian(stage, seg, ok, record, bufs, k)
+            continue
         cache: dict[bytes, Any] = {}
         plans: dict[int, Any] = {}
         qpos = sim.robot_qpos
@@ -193,3 +196,42 @@ def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps
         total += horizon
     stage.view.refresh()
     return ok, total, failures
+
+
+def _record_step(stage: StageEnv, bufs, k: int) -> None:
+    sim = stage.sim
+    obs_b, tgt_b, rew_b, st_b = bufs
+    stage.view.refresh()
+    rew, _ = stage.reward(np.zeros((stage.num_envs, stage.action_dim)))
+    obs_b.append(_base_obs(sim)[:k])
+    tgt_b.append(sim.robot_qpos_target[:k])
+    rew_b.append(rew[:k])
+    st_b.append(sim.get_state()[:k])
+
+
+def _run_cartesian(stage: StageEnv, seg, ok: np.ndarray, record: bool, bufs, k: int) -> int:
+    """A straight palm line to ``seg.goal`` tracked by the palm controller (hand targets held) on the worlds
+    still ``ok`` [N]; the others hold. Returns the control steps taken."""
+    from dexforge.control.primitives import Approach, PrimitiveConfig
+
+    sim, n = stage.sim, stage.num_envs
+    steps = int(getattr(seg, "cartesian_steps", 40))
+    prim = Approach(sim, PrimitiveConfig(move_steps=max(1, int(0.6 * steps)), integral=0.15))
+    ids = np.arange(n)
+    prim.reset(ids)
+    pos, quat = sim.palm_pos.copy(), sim.palm_quat.copy()
+    for w in np.flatnonzero(ok):
+        pos[w], quat[w] = seg.goal(sim, int(w))
+    prim.set_goal(pos, quat, ids)
+    prev = sim.control.mode
+    sim.set_control_mode("both")
+    hold = sim.targets.copy()
+    for _ in range(steps):
+        tg = prim.targets()
+        tg[~ok] = hold[~ok]
+        sim.set_joint_targets(tg)
+        sim.step()
+        if record:
+            _record_step(stage, bufs, k)
+    sim.set_control_mode(prev)
+    return steps

@@ -44,6 +44,12 @@ class PlanSegment:
     (grasp synergy, :func:`~dexforge.control.primitives.closing_posture`) instead of holding its targets."""
     pre_steps: int = 0
     """Control steps the arm holds at the start (the grip builds up before a held object is lifted)."""
+    cartesian: bool = False
+    """Execute as a straight palm line (position + slerped orientation) tracked by
+    :class:`~dexforge.control.primitives.PalmController` instead of a planned joint-space path: the final
+    approach, where a joint-space straight line sweeps the hand through the object."""
+    cartesian_steps: int = 60
+    """Control steps of a Cartesian segment (the line takes 60 % of them, the rest settles)."""
 
 
 def _goal_kind(rs) -> str:
@@ -85,7 +91,7 @@ def plan_segments(rs) -> list[PlanSegment]:
     if kind == "grasp":
         tgt = _grasp_target(rs)
         return [PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt, standoff=STANDOFF), [], "standoff"),
-                PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt), [str(obj)], "final_approach")]
+                PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt), [str(obj)], "final_approach", cartesian=True)]
     if kind == "carry":
         held = [str(rs.facts.object)]
         pt = _object_point(rs.facts)
