@@ -37,6 +37,7 @@ def main() -> None:
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--tasks", default=",".join(DOOR_TASKS))
     ap.add_argument("--steps", type=int, default=8, help="DPM-Solver++ steps")
+    ap.add_argument("--samples", type=int, default=4, help="candidates per plan for guided methods")
     ap.add_argument("--out", default="bench_diffusion.json")
     a = ap.parse_args()
 
@@ -49,12 +50,13 @@ def main() -> None:
 
     torch.set_num_threads(1)
     bundle = torch.load(os.path.join(a.run, "model.pt"), weights_only=False)
-    res = {"cpu": cpu_name(), "cores": os.cpu_count(), "seeds": a.seeds, "tries": a.tries,
-           "scheduler": f"dpmsolver++/{a.steps}", "train_stats": bundle["stats"], "cells": []}
+    res = {"cpu": cpu_name(), "cores": os.cpu_count(), "loadavg_start": os.getloadavg(), "seeds": a.seeds,
+           "tries": a.tries, "scheduler": f"dpmsolver++/{a.steps}", "samples": a.samples,
+           "train_config": bundle["config"], "train_stats": bundle["stats"], "cells": []}
     t0 = time.time()
     for task in a.tasks.split(","):
         for method in a.methods.split(","):
-            p = Planner(bundle, method, cfg=PlanConfig(steps=a.steps))
+            p = Planner(bundle, method, cfg=PlanConfig(steps=a.steps, samples=a.samples))
             r = evaluate(p, get_task(task), seeds=a.seeds, tries=a.tries)
             r["params"] = p.params
             res["cells"].append(r)
@@ -67,6 +69,7 @@ def main() -> None:
         if cells:
             avg[m] = sum(c["success_rate"] for c in cells) / len(cells)
     res["unseen_avg_success"] = avg
+    res["loadavg_end"] = os.getloadavg()
     allc = {}
     for m in a.methods.split(","):
         cells = [c for c in res["cells"] if c["method"] == m]

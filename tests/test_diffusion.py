@@ -255,3 +255,39 @@ def test_block_env_shim_makes_rotate_z_usable():
     assert s.shape == (61,) and np.all(np.isfinite(s))
     obs, *_ = env.step(env.action_space.sample())
     env.close()
+
+
+def test_guidance_energies_golden_values():
+    """Hand-computed values: ramped goal error, jump penalty above δ2, alignment scale."""
+    s = torch.zeros(1, 3, 35)
+    assert float(G.e_succ(s, 28, 1.0)) == pytest.approx((0.2 + 0.6 + 1.0) / 3)  # ramp 0.2..1, err 1
+    assert float(G.e_succ(s, 28, 1.0, ramp=False)) == pytest.approx(1.0)
+    s[0, 1:, 28] = 0.16  # one jump of 0.16 rad, δ2 = 0.06 -> relu(0.10)² / 0.06² over 2 steps
+    assert float(G.e_penalty(s, [28], 0.06)) == pytest.approx((0.1**2 / 0.06**2) / 2, rel=1e-4)
+    s = torch.zeros(1, 2, 35)
+    s[0, :, 32] = 0.1  # handle 10 cm from the palm: |d|²/0.01 = 1, weighted by 1 - sigmoid((0.06 - 0.1)/0.015)
+    m = G.phase_mask(s, (29, 32), (32, 35), G.GuidanceWeights())
+    expect = 1.0 - 1.0 / (1.0 + np.exp(0.04 / 0.015))
+    assert float(G.e_align(s, (29, 32), (32, 35), m)) == pytest.approx(expect, rel=1e-4)
+
+
+def test_bundle_normalizes_actions_and_states(bundle, demos):
+    ds, _ = demos
+    flat = ds.actions.reshape(-1, ds.action_dim)
+    np.testing.assert_allclose(bundle["anorm"]["mean"], flat.mean(0), atol=1e-5)
+    assert np.all(bundle["anorm"]["std"] >= 1e-2) and np.all(bundle["snorm"]["std"] >= 1e-2)
+    assert bundle["config"]["prediction"] == "sample" and set(bundle["models"]) == {"joint", "state", "action"}
+    assert bundle["stats"]["joint_steps"] == 60
+
+
+def test_epsilon_prediction_and_time_cap(demos):
+    ds, _ = demos
+    cfg = TrainConfig(horizon=8, dim=16, diffusion_steps=20, steps=100_000, max_seconds=1.0, dyn_steps=5,
+                      batch=8, prediction="epsilon", methods=("joint",), warmup=1)
+    b = train_all(ds, cfg, log=lambda m: None)
+    assert 1 <= b["stats"]["joint_steps"] < 100_000  # stopped by the wall-clock cap
+    p = Planner(b, "ours", cfg=PlanConfig(steps=3, samples=2, guide_iters=1))
+    acts, pred = p.plan(ds.states[0, 0], get_task("door-open-90"), generator=torch.Generator().manual_seed(0))
+    assert acts.shape == (8, 28) and np.all(np.isfinite(acts)) and np.all(np.isfinite(pred))
+    with pytest.raises(ValueError):
+        train_all(ds, TrainConfig(prediction="v", methods=("joint",), dyn_steps=1), log=lambda m: None)

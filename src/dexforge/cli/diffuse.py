@@ -15,7 +15,7 @@ def register(app: typer.Typer) -> None:
     @sub.command("demos")
     def demos(env: str = typer.Option("door", help="door|hammer|pen|relocate|block"),
               out: Path = typer.Option(..., help="output directory (demos.npz, metrics.json)"),
-              episodes: int = typer.Option(40, help="scripted episodes to run"),
+              episodes: int = typer.Option(100, help="scripted episodes to run"),
               seed: int = typer.Option(0),
               keep_failures: bool = typer.Option(False, help="keep unsuccessful episodes too"),
               minari: str = typer.Option("", help="load a local Minari dataset id instead (e.g. D4RL/door/expert-v2)"),
@@ -44,10 +44,16 @@ def register(app: typer.Typer) -> None:
     @sub.command("train")
     def train(data: Path = typer.Option(..., help="directory holding demos.npz"),
               out: Path = typer.Option(..., help="run directory"),
-              steps: int = typer.Option(1000, help="gradient steps per diffusion model"),
-              dyn_steps: int = typer.Option(600, help="gradient steps for dynamics/inverse models"),
-              horizon: int = typer.Option(0, help="planning horizon (0: 32 for door, 16 otherwise)"),
+              steps: int = typer.Option(3000, help="gradient steps per diffusion model (upper bound)"),
+              max_minutes: float = typer.Option(9.0, help="wall-clock cap for the diffusion models together (0: none)"),
+              dyn_steps: int = typer.Option(1500, help="gradient steps for dynamics/inverse models"),
+              horizon: int = typer.Option(16, help="planning horizon H"),
               dim: int = typer.Option(32, help="U-Net base width"),
+              batch: int = typer.Option(64, help="batch size"),
+              prediction: str = typer.Option("sample", help="sample (x0) | epsilon"),
+              methods: str = typer.Option("joint,state,action",
+                                          help="models to train: joint (ours), state (Diffuser, Decision Diffuser), "
+                                               "action (Diffusion Policy)"),
               json_out: bool = typer.Option(False, "--json")):
         """Train the dynamics model and the diffusion models (joint, state-only, action-only)."""
         from dexforge.cli._common import echo_json
@@ -56,7 +62,8 @@ def register(app: typer.Typer) -> None:
         from dexforge.utils.io import atomic_write_json
 
         ds = TrajectoryDataset.load(data)
-        cfg = TrainConfig(horizon=horizon or (32 if ds.env == "door" else 16), steps=steps, dyn_steps=dyn_steps, dim=dim)
+        cfg = TrainConfig(horizon=horizon, steps=steps, dyn_steps=dyn_steps, dim=dim, batch=batch, prediction=prediction,
+                          max_seconds=60.0 * max_minutes, methods=tuple(m for m in methods.split(",") if m))
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_json(out / "config.yaml", {"command": "diffuse train", "data": str(data), **cfg.__dict__})
         bundle = train_all(ds, cfg, out=out, log=(lambda m: None) if json_out else typer.echo)

@@ -89,7 +89,7 @@ def _door(name: str, deg: float | None, close: bool = False) -> TaskSpec:
     goal = 0.0 if close else math.radians(deg)
     return TaskSpec(
         name=name, env="door", goal=goal, in_training=(deg == 90), init_hinge=1.2 if close else 0.0,
-        horizon=32, replan=32, notes="close the door from 69° open" if close else f"open the door to {deg}° and hold",
+        horizon=16, replan=8, notes="close the door from 69° open" if close else f"open the door to {deg}° and hold",
     )
 
 

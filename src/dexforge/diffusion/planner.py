@@ -20,7 +20,7 @@ from dexforge.diffusion.guidance import (
     naive_goal_guidance,
 )
 from dexforge.diffusion.model import DynamicsModel, InverseDynamics, TemporalUnet
-from dexforge.diffusion.train import Normalizer
+from dexforge.diffusion.train import Normalizer, model_shapes
 from dexforge.errors import ConfigError
 
 METHODS = ("ours", "diffuser-inpaint", "diffuser-guided", "decision-diffuser", "diffusion-policy")
@@ -48,7 +48,8 @@ def make_scheduler(name: str, n_train: int, steps: int):
     from dexforge.errors import require
 
     diffusers = require("diffusers", "diffusion")
-    kw = dict(num_train_timesteps=n_train, beta_schedule="squaredcos_cap_v2")
+    # the planner hands the scheduler a (guided) x0 estimate, whatever the net predicts
+    kw = dict(num_train_timesteps=n_train, beta_schedule="squaredcos_cap_v2", prediction_type="sample")
     if name == "ddpm":
         s = diffusers.DDPMScheduler(clip_sample=False, **kw)
     elif name == "ddim":
@@ -76,6 +77,9 @@ class Planner:
         sd, ad = bundle["state_dim"], bundle["action_dim"]
         self.sd, self.ad = sd, ad
         self.snorm = Normalizer(bundle["snorm"]["mean"], bundle["snorm"]["std"])
+        an = bundle.get("anorm") or {"mean": np.zeros(ad), "std": np.ones(ad)}
+        self.anorm = Normalizer(an["mean"], an["std"])
+        self.prediction = tc.get("prediction", "epsilon")
         self.dyn = DynamicsModel(sd, ad)
         self.dyn.load_state_dict(bundle["dyn"])
         self.inv = InverseDynamics(sd, ad)
@@ -86,21 +90,20 @@ class Planner:
         if kind not in bundle["models"]:
             raise ConfigError(f"the run has no '{kind}' model needed by method '{method}'; retrain with it", path="RUN")
         dim, mults = tc["dim"], tuple(tc["mults"])
-        shapes = {"joint": (ad + sd, 0), "state": (sd, 1), "action": (ad, sd + 1)}[kind]
+        shapes = model_shapes(kind, sd, ad)
         self.net = TemporalUnet(shapes[0], dim, mults, cond_dim=shapes[1])
         self.net.load_state_dict(bundle["models"][kind])
         self.net.eval().requires_grad_(False)
         self.kind = kind
-        # x0 clamp box in normalized coordinates: data range ± margin (states), [-1, 1] (actions)
-        rng = bundle.get("srange")
-        lo = torch.as_tensor(rng["lo"]) - 0.5 if rng else torch.full((sd,), -5.0)
-        hi = torch.as_tensor(rng["hi"]) + 0.5 if rng else torch.full((sd,), 5.0)
-        alo, ahi = torch.full((ad,), -1.0), torch.full((ad,), 1.0)
+        # x0 clamp box in normalized coordinates: data range ± 0.5 σ (states and actions)
+        lo, hi = torch.as_tensor(bundle["srange"]["lo"]) - 0.5, torch.as_tensor(bundle["srange"]["hi"]) + 0.5
+        alo, ahi = torch.as_tensor(bundle["arange"]["lo"]) - 0.5, torch.as_tensor(bundle["arange"]["hi"]) + 0.5
         self.lo = {"joint": torch.cat([alo, lo]), "state": lo, "action": alo}[kind]
         self.hi = {"joint": torch.cat([ahi, hi]), "state": hi, "action": ahi}[kind]
         self.weights = weights or GuidanceWeights()
         self.guidance_fn = guidance_fn
         self.params = int(sum(p.numel() for p in self.net.parameters()))
+        self._sched = None
 
     @classmethod
     def from_run(cls, run: str | Path, method: str = "ours", **kw) -> Planner:
@@ -110,9 +113,8 @@ class Planner:
         return cls(torch.load(path, weights_only=False), method, **kw)
 
     # -- energies -------------------------------------------------------------------------------
-    def _dyn_env_units(self, s, a):
-        sn = self.snorm.norm(s)
-        return self.snorm.unnorm(self.dyn(sn, a))
+    def _dyn_env_units(self, s, a):  # env-unit states [..., S] and actions [..., A] -> next states
+        return self.snorm.unnorm(self.dyn(self.snorm.norm(s), self.anorm.norm(a)))
 
     def context(self, task: TaskSpec) -> dict:
         L = self.layout
@@ -131,13 +133,13 @@ class Planner:
 
     def _split(self, x):  # x normalized [B, H, D] -> env-unit dict
         if self.kind == "joint":
-            return {"actions": x[..., : self.ad], "states": self.snorm.unnorm(x[..., self.ad :])}
+            return {"actions": self.anorm.unnorm(x[..., : self.ad]), "states": self.snorm.unnorm(x[..., self.ad :])}
         return {"actions": None, "states": self.snorm.unnorm(x)}
 
     # -- sampling -------------------------------------------------------------------------------
     @torch.no_grad()
     def plan(self, state: np.ndarray, task: TaskSpec, generator: torch.Generator | None = None):
-        """Plan from ``state`` [S]. Returns (actions [H, A] normalized or None, states [H, S] or None)."""
+        """Plan from ``state`` [S]. Returns (actions [H, A] in env units [-1, 1] or None, states [H, S] or None)."""
         cfg = self.cfg
         s0n = self.snorm.norm(torch.as_tensor(state, dtype=torch.float32))  # [S]
         gi = self.layout.goal_idx[0]
@@ -145,12 +147,17 @@ class Planner:
         efn = self.energy_fn()
         B = cfg.samples if efn is not None else 1
         D = {"joint": self.ad + self.sd, "state": self.sd, "action": self.ad}[self.kind]
-        cond = None
-        if self.kind == "state" and self.method == "decision-diffuser":
-            cond = gdiff.expand(B, 1)
-        if self.kind == "action":
-            cond = torch.cat([s0n[None], gdiff], -1).expand(B, -1)
-        sched = make_scheduler(cfg.scheduler, self.n_train, cfg.steps)
+        use_goal = self.method in ("decision-diffuser", "diffusion-policy")
+        if self.kind == "joint":
+            cond = s0n[None].expand(B, -1)  # [B, S]
+        else:  # [B, S+2]: s_0, goal difference, keep flag (0 = unconditional)
+            keep = torch.ones(1, 1) if use_goal else torch.zeros(1, 1)
+            cond = torch.cat([s0n[None], gdiff * keep, keep], -1).expand(B, -1)
+        cond_u = torch.cat([s0n[None], torch.zeros(1, 2)], -1).expand(B, -1) if self.kind != "joint" else None
+        if self._sched is None:
+            self._sched = make_scheduler(cfg.scheduler, self.n_train, cfg.steps)
+        sched = self._sched
+        sched.set_timesteps(cfg.steps)  # also resets the multistep solver's history
         x = torch.randn((B, self.H, D), generator=generator)
         ctx = self.context(task)
         goal_n = (task.goal - self.snorm.mean[gi]) / self.snorm.std[gi]
@@ -167,12 +174,12 @@ class Planner:
         x = inpaint(x)
         acp = sched.alphas_cumprod
         for t in sched.timesteps:
-            eps = self.net(x, t, cond)
-            if cond is not None and self.method in ("decision-diffuser", "diffusion-policy") and cfg.cfg_weight != 1.0:
-                eps_u = self.net(x, t, None)
-                eps = eps_u + cfg.cfg_weight * (eps - eps_u)
+            out = self.net(x, t, cond)
+            if use_goal and cfg.cfg_weight != 1.0:
+                out_u = self.net(x, t, cond_u)
+                out = out_u + cfg.cfg_weight * (out - out_u)
             ab = acp[int(t)].float()
-            x0 = (x - (1 - ab).sqrt() * eps) / ab.sqrt()
+            x0 = out if self.prediction == "sample" else (x - (1 - ab).sqrt() * out) / ab.sqrt()
             if efn is not None:
                 with torch.enable_grad():
                     for _ in range(cfg.guide_iters):
@@ -182,22 +189,22 @@ class Planner:
                         gn = g.flatten(1).pow(2).mean(1).sqrt().clamp(min=1e-8)[:, None, None]  # per-entry RMS
                         x0 = x0 - cfg.guide_scale * g / gn
             x0 = inpaint(torch.maximum(torch.minimum(x0.detach(), self.hi), self.lo))
-            eps = (x - ab.sqrt() * x0) / (1 - ab).sqrt()
-            x = sched.step(eps, t, x).prev_sample
+            x = sched.step(x0, t, x).prev_sample
             x = inpaint(x)
         if efn is not None and B > 1:
             e = efn(self._split(x), ctx)
             x = x[int(torch.argmin(e))][None]
         x = x[0]
         if self.kind == "joint":
-            return x[:, : self.ad].clamp(-1, 1).numpy(), self.snorm.unnorm(x[:, self.ad :]).numpy()
+            acts = self.anorm.unnorm(x[:, : self.ad]).clamp(-1, 1)
+            return acts.numpy(), self.snorm.unnorm(x[:, self.ad :]).numpy()
         if self.kind == "state":
             return None, self.snorm.unnorm(x).numpy()
-        return x.clamp(-1, 1).numpy(), None
+        return self.anorm.unnorm(x).clamp(-1, 1).numpy(), None
 
     @torch.no_grad()
     def inverse_action(self, state: np.ndarray, next_state: np.ndarray) -> np.ndarray:
-        """a = I(s, s') for state-only methods, normalized action [A]."""
+        """a = I(s, s') for state-only methods, env-unit action [A]."""
         s = self.snorm.norm(torch.as_tensor(state, dtype=torch.float32))
         sn = self.snorm.norm(torch.as_tensor(next_state, dtype=torch.float32))
         return self.inv(s[None], sn[None])[0].numpy()

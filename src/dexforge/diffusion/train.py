@@ -19,26 +19,36 @@ from dexforge.diffusion.model import DynamicsModel, InverseDynamics, TemporalUne
 class TrainConfig:
     """Training budget and model sizes."""
 
-    horizon: int = 32
-    """Planning horizon H (door 32, others 16)."""
+    horizon: int = 16
+    """Planning horizon H (the paper: door 32, others 16; 16 here with replanning every 8 steps)."""
     dim: int = 32
     """U-Net base channel width."""
     mults: tuple[int, ...] = (1, 2)
     """U-Net channel multipliers per resolution."""
     diffusion_steps: int = 100
     """Number of training diffusion steps N."""
-    steps: int = 1000
-    """Gradient steps per diffusion model."""
-    dyn_steps: int = 600
+    prediction: str = "sample"
+    """What the denoiser predicts: ``sample`` (x0, as Diffuser's default) or ``epsilon`` (DDPM noise)."""
+    steps: int = 3000
+    """Gradient steps per diffusion model (upper bound; see ``max_seconds``)."""
+    max_seconds: float = 0.0
+    """Wall-clock cap for all diffusion models together, split evenly (0: no cap; steps only)."""
+    dyn_steps: int = 1500
     """Gradient steps for the dynamics and inverse-dynamics models."""
-    batch: int = 32
+    batch: int = 64
     """Batch size."""
     lr: float = 1e-3
-    """Adam learning rate (diffusion models)."""
+    """AdamW peak learning rate (diffusion models), after a linear warmup."""
+    warmup: int = 200
+    """Linear learning-rate warmup steps."""
+    weight_decay: float = 1e-4
+    """AdamW weight decay."""
+    ema: float = 0.995
+    """EMA decay of the diffusion weights that are saved and sampled (0: no EMA)."""
     dyn_loss_weight: float = 0.1
     """Weight of the dynamics-consistency loss on the joint model's x0 prediction."""
     cond_dropout: float = 0.25
-    """Probability of dropping the condition (classifier-free training)."""
+    """Probability of dropping the goal part of the condition (classifier-free training)."""
     methods: tuple[str, ...] = ("joint", "state", "action")
     """Which diffusion models to train."""
     seed: int = 0
@@ -83,8 +93,56 @@ def _scheduler(n: int):
     return diffusers.DDPMScheduler(num_train_timesteps=n, beta_schedule="squaredcos_cap_v2", clip_sample=False)
 
 
+def model_shapes(kind: str, sd: int, ad: int) -> tuple[int, int]:
+    """(transition dim, condition dim) of a diffusion model kind. Every model is conditioned on the
+    normalized current state s_0; state/action models also get (goal difference, keep flag) for CFG."""
+    return {"joint": (ad + sd, sd), "state": (sd, sd + 2), "action": (ad, sd + 2)}[kind]
+
+
+def _save(bundle: dict, out: str | Path) -> None:
+    import io
+
+    from dexforge.utils.io import atomic_write_bytes
+
+    buf = io.BytesIO()
+    torch.save(bundle, buf)
+    atomic_write_bytes(Path(out) / "model.pt", buf.getvalue())
+
+
+def _train_dynamics(ds: TrajectoryDataset, snorm: Normalizer, anorm: Normalizer, cfg: TrainConfig, rng, log, t0):
+    s_t, a_t, s_n, a_raw = [], [], [], []
+    for i, n in enumerate(ds.lengths):
+        s_t.append(ds.states[i, :n])
+        a_raw.append(ds.actions[i, :n])
+        s_n.append(ds.states[i, 1 : n + 1])
+    s_t, s_n = (snorm.norm(torch.as_tensor(np.concatenate(x))) for x in (s_t, s_n))  # [T, S]
+    a_raw = torch.as_tensor(np.concatenate(a_raw))  # [T, A] env units
+    a_t = anorm.norm(a_raw)  # [T, A] normalized
+    sd, ad = ds.state_dim, ds.action_dim
+    dyn, inv = DynamicsModel(sd, ad), InverseDynamics(sd, ad)
+    dyn.fit_scale(s_t, s_n)
+    opt = torch.optim.Adam(list(dyn.parameters()) + list(inv.parameters()), lr=1e-3)
+    loss_d = loss_i = torch.zeros(())
+    for _ in range(cfg.dyn_steps):
+        b = torch.as_tensor(rng.integers(0, len(s_t), 256))
+        loss_d = (((dyn(s_t[b], a_t[b]) - s_n[b]) / dyn.scale) ** 2).mean()
+        loss_i = ((inv(s_t[b], s_n[b]) - a_raw[b]) ** 2).mean()  # inverse dynamics outputs env-unit actions
+        opt.zero_grad()
+        (loss_d + loss_i).backward()
+        opt.step()
+    ld, li = loss_d.item(), loss_i.item()
+    log(f"dynamics: loss {ld:.4f}, inverse {li:.4f} ({time.time() - t0:.0f}s)")
+    dyn.requires_grad_(False)
+    return dyn, inv, ld, li
+
+
 def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = None, log=print) -> dict:
-    """Train every model on ``ds``; returns the bundle (and saves ``out/model.pt`` when given)."""
+    """Train every model on ``ds``; returns the bundle. With ``out``, ``out/model.pt`` is written after the
+    dynamics models and after each diffusion model (a usable checkpoint while later models train)."""
+    from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+    if cfg.prediction not in ("sample", "epsilon"):
+        raise ValueError(f"prediction must be 'sample' or 'epsilon', got {cfg.prediction!r}")
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     torch.set_num_threads(cfg.threads)
@@ -94,92 +152,92 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
     # goal difference for classifier-free baselines: final hinge of the episode minus hinge at window start
     final_goal = goal_value(ds.env, ds.states[np.arange(len(ds.lengths)), ds.lengths])  # [N]
     gdiff = (final_goal[idx[:, 0]] - goal_value(ds.env, S_w[:, 0]))[:, None].astype(np.float32)  # [M, 1]
-    snorm, anorm = Normalizer.fit(ds.states), Normalizer(np.zeros(ds.action_dim), np.ones(ds.action_dim))
+    snorm, anorm = Normalizer.fit(ds.states), Normalizer.fit(ds.actions)
     Sn = snorm.norm(torch.as_tensor(S_w))  # [M, H, S]
     An = anorm.norm(torch.as_tensor(A_w))  # [M, H, A]
-    G = torch.as_tensor(gdiff)
+    G = torch.as_tensor(gdiff)  # [M, 1]
     M, sd, ad = Sn.shape[0], ds.state_dim, ds.action_dim
-    stats = {"windows": int(M)}
+    stats: dict = {"windows": int(M)}
+    dyn, inv, stats["dyn_loss"], stats["inv_loss"] = _train_dynamics(ds, snorm, anorm, cfg, rng, log, t0)
 
-    # transitions for dynamics models (valid steps only)
-    s_t, a_t, s_n = [], [], []
-    for i, n in enumerate(ds.lengths):
-        s_t.append(ds.states[i, :n])
-        a_t.append(ds.actions[i, :n])
-        s_n.append(ds.states[i, 1 : n + 1])
-    s_t, s_n = (snorm.norm(torch.as_tensor(np.concatenate(x))) for x in (s_t, s_n))
-    a_t = anorm.norm(torch.as_tensor(np.concatenate(a_t)))
-    dyn, inv = DynamicsModel(sd, ad), InverseDynamics(sd, ad)
-    dyn.fit_scale(s_t, s_n)
-    opt = torch.optim.Adam(list(dyn.parameters()) + list(inv.parameters()), lr=1e-3)
-    for _ in range(cfg.dyn_steps):
-        b = torch.as_tensor(rng.integers(0, len(s_t), 256))
-        loss_d = (((dyn(s_t[b], a_t[b]) - s_n[b]) / dyn.scale) ** 2).mean()
-        loss_i = ((inv(s_t[b], s_n[b]) - a_t[b]) ** 2).mean()
-        opt.zero_grad()
-        (loss_d + loss_i).backward()
-        opt.step()
-    stats["dyn_loss"], stats["inv_loss"] = float(loss_d), float(loss_i)
-    log(f"dynamics: loss {float(loss_d):.4f}, inverse {float(loss_i):.4f} ({time.time() - t0:.0f}s)")
-    dyn.requires_grad_(False)
+    flat = snorm.norm(torch.as_tensor(ds.states.reshape(-1, sd)))
+    aflat = anorm.norm(torch.as_tensor(ds.actions.reshape(-1, ad)))
+    bundle = {"env": ds.env, "config": asdict(cfg), "snorm": snorm.state_dict(), "anorm": anorm.state_dict(),
+              "srange": {"lo": flat.min(0).values.numpy(), "hi": flat.max(0).values.numpy()},
+              "arange": {"lo": aflat.min(0).values.numpy(), "hi": aflat.max(0).values.numpy()},
+              "state_dim": sd, "action_dim": ad, "dyn": dyn.state_dict(), "inv": inv.state_dict(), "models": {},
+              "stats": stats}
+    if out is not None:
+        _save(bundle, out)
 
     sched = _scheduler(cfg.diffusion_steps)
-    acp = sched.alphas_cumprod  # [N]
-    models = {}
+    acp = sched.alphas_cumprod.float()  # [N]
+    per_model_s = cfg.max_seconds / max(1, len(cfg.methods)) if cfg.max_seconds > 0 else float("inf")
     for kind in cfg.methods:
-        if kind == "joint":
-            net = TemporalUnet(ad + sd, cfg.dim, cfg.mults)
-        elif kind == "state":
-            net = TemporalUnet(sd, cfg.dim, cfg.mults, cond_dim=1)
-        elif kind == "action":
-            net = TemporalUnet(ad, cfg.dim, cfg.mults, cond_dim=sd + 1)
-        else:
+        if kind not in ("joint", "state", "action"):
             raise ValueError(f"unknown model kind {kind}")
-        opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+        D, C = model_shapes(kind, sd, ad)
+        net = TemporalUnet(D, cfg.dim, cfg.mults, cond_dim=C)
+        ema = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema)) if cfg.ema > 0 else None
+        opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        sch = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: min(1.0, (k + 1) / max(1, cfg.warmup)))
+        known = torch.zeros(1, H, D, dtype=torch.bool)  # entries given at sampling time (s_0)
+        if kind != "action":
+            known[:, 0, D - sd :] = True
+        tk = time.time()
+        step, run_loss = 0, None
         for step in range(cfg.steps):
             b = torch.as_tensor(rng.integers(0, M, cfg.batch))
+            s0 = Sn[b, 0]  # [B, S]
             if kind == "joint":
-                x0, cond = torch.cat([An[b], Sn[b]], -1), None
-            elif kind == "state":
-                x0, cond = Sn[b], G[b]
+                x0 = torch.cat([An[b], Sn[b]], -1)  # [B, H, A+S]
             else:
-                x0, cond = An[b], torch.cat([Sn[b, 0], G[b]], -1)
-            if cond is not None and rng.random() < cfg.cond_dropout:
-                cond = None
+                x0 = Sn[b] if kind == "state" else An[b]
+            if kind == "joint":
+                cond = s0
+            else:
+                keep = torch.as_tensor(rng.random(cfg.batch) >= cfg.cond_dropout, dtype=torch.float32)[:, None]
+                cond = torch.cat([s0, G[b] * keep, keep], -1)  # [B, S+2]
             t = torch.as_tensor(rng.integers(0, cfg.diffusion_steps, cfg.batch))
             noise = torch.randn_like(x0)
-            ab = acp[t].float()[:, None, None]
+            ab = acp[t][:, None, None]
             xt = ab.sqrt() * x0 + (1 - ab).sqrt() * noise
-            if kind == "joint":
-                xt[:, 0, ad:] = x0[:, 0, ad:]  # s_0 is always known (inpainted) at sampling time
-            eps = net(xt, t, cond)
-            loss = ((eps - noise) ** 2).mean()
+            xt = torch.where(known, x0, xt)  # s_0 is always known (inpainted) at sampling time
+            out_ = net(xt, t, cond)
+            if cfg.prediction == "sample":
+                x0_hat = out_
+                err = (x0_hat - x0) ** 2
+            else:
+                x0_hat = (xt - (1 - ab).sqrt() * out_) / ab.sqrt()
+                err = (out_ - noise) ** 2
+            loss = err.masked_fill(known, 0.0).sum() / (~known).sum().clamp(min=1) / cfg.batch
             if kind == "joint" and cfg.dyn_loss_weight > 0:
-                x0_hat = (xt - (1 - ab).sqrt() * eps) / ab.sqrt()
                 a_hat, s_hat = x0_hat[..., :ad], x0_hat[..., ad:]
                 w = (ab.squeeze(-1) > 0.5).float()  # trust the x0 estimate only at low noise
-                dl = ((dyn(s_hat[:, :-1], a_hat[:, :-1]) - s_hat[:, 1:]) ** 2).mean(-1)
+                dl = ((dyn(s_hat[:, :-1], a_hat[:, :-1]) - s_hat[:, 1:]) ** 2).mean(-1)  # [B, H-1]
                 loss = loss + cfg.dyn_loss_weight * (w * dl).mean()
             opt.zero_grad()
             loss.backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
             opt.step()
-            if (step + 1) % max(1, cfg.steps // 4) == 0:
-                log(f"{kind}: step {step + 1}/{cfg.steps} loss {float(loss):.4f} ({time.time() - t0:.0f}s)")
-        stats[f"{kind}_loss"] = float(loss)
+            sch.step()
+            if ema is not None:
+                ema.update_parameters(net)
+            lv = loss.item()
+            run_loss = lv if run_loss is None else 0.98 * run_loss + 0.02 * lv
+            if (step + 1) % max(1, cfg.steps // 10) == 0:
+                log(f"{kind}: step {step + 1}/{cfg.steps} loss {run_loss:.4f} ({time.time() - t0:.0f}s)")
+            if time.time() - tk > per_model_s:
+                log(f"{kind}: time cap {per_model_s:.0f}s reached at step {step + 1}")
+                break
+        final = ema.module if ema is not None else net
+        stats[f"{kind}_loss"] = run_loss
+        stats[f"{kind}_steps"] = step + 1
+        stats[f"{kind}_s"] = round(time.time() - tk, 1)
         stats[f"{kind}_params"] = int(sum(p.numel() for p in net.parameters()))
-        models[kind] = net.eval()
+        bundle["models"][kind] = {k: v.detach().clone() for k, v in final.state_dict().items()}
+        stats["train_s"] = time.time() - t0
+        if out is not None:
+            _save(bundle, out)
     stats["train_s"] = time.time() - t0
-    flat = snorm.norm(torch.as_tensor(ds.states.reshape(-1, sd)))
-    srange = {"lo": flat.min(0).values.numpy(), "hi": flat.max(0).values.numpy()}
-    bundle = {"env": ds.env, "config": asdict(cfg), "snorm": snorm.state_dict(), "srange": srange, "state_dim": sd, "action_dim": ad,
-              "dyn": dyn.state_dict(), "inv": inv.state_dict(), "models": {k: v.state_dict() for k, v in models.items()},
-              "stats": stats}
-    if out is not None:
-        import io
-
-        from dexforge.utils.io import atomic_write_bytes
-
-        buf = io.BytesIO()
-        torch.save(bundle, buf)
-        atomic_write_bytes(Path(out) / "model.pt", buf.getvalue())
     return bundle
