@@ -3,6 +3,7 @@ repaired through feedback (replay cassette with a bad and a good answer)."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from dexforge.rewards import EnvView, StageFacts, StagePrompt, generate_stage_code
@@ -100,3 +101,74 @@ def test_exclusivity_and_nan_are_rejected(sim):
     nan = compile_program("import torch\ndef obs_extra(env):\n    return {'a': env.palm_pos * float('nan')}\n", "obs")
     with pytest.raises(SandboxRejection, match="non-finite"):
         run_checked("obs", nan, view, snaps, sim.action_dim)
+
+
+def test_streak_counts_consecutive_steps_and_restarts_on_new_episode():
+    from types import SimpleNamespace
+
+    import torch
+
+    from dexforge.rewards.env_view import EnvView
+
+    src = SimpleNamespace(episode_step=np.array([0, 0]))
+    env = EnvView(src)
+    seq = [([True, True], [1, 1]), ([True, False], [2, 0]), ([True, True], [3, 1])]
+    for t, (cond, want) in enumerate(seq):
+        src.episode_step = np.array([t, t])
+        env.refresh()
+        assert env.streak("hold", torch.tensor(cond)).tolist() == want
+        assert env.streak("hold", torch.tensor(cond)).tolist() == want  # a repeated call in the step is harmless
+    src.episode_step = np.array([0, 3])  # world 0 started a new episode
+    env.refresh()
+    assert env.streak("hold", torch.tensor([True, True])).tolist() == [1, 2]
+
+
+def test_grasp_success_needs_thumb_fingers_and_a_held_object_for_the_stated_time():
+    from dexforge.rewards.stage_info import StageFacts
+    from dexforge.rewards.templates import render_success
+
+    import torch
+
+    src = render_success(StageFacts(action="grasp", object="apple", min_contacts=3, hold_s=0.5))
+    ns: dict = {}
+    exec(compile(src, "evaluate.py", "exec"), ns)  # noqa: S102 - our own template
+
+    class Env(EnvView):  # the API the code reads, over hand-set tensors
+        def __init__(self):
+            super().__init__(None)
+            self.t, self.cf, self.v = 0, torch.zeros(2, 6), torch.zeros(2, 3)
+
+        episode_step = property(lambda self: torch.tensor([self.t, self.t]))
+        dt = 0.05
+        fingertip_pos = property(lambda self: torch.zeros(2, 5, 3, dtype=torch.float64))
+        palm_pos = property(lambda self: torch.zeros(2, 3, dtype=torch.float64))
+        contact_forces = lambda self, o: self.cf  # noqa: E731
+        object_linvel = lambda self, o: self.v  # noqa: E731
+        object_pos = lambda self, o: torch.tensor([[0.0, 0.0, -0.03]] * 2, dtype=torch.float64)  # noqa: E731
+        start_object_pos = object_pos
+        penetration = lambda self, name=None: torch.zeros(2)  # noqa: E731
+
+    env = Env()
+    env.cf[0, :3] = 1.0  # world 0: thumb + 2 fingers
+    env.cf[1, 1:4] = 1.0  # world 1: three fingers, no thumb
+    env.v[0, 0] = 0.2  # world 0 slips for the first 5 steps
+    hist = []
+    for t in range(20):
+        env.t = t
+        if t == 5:
+            env.v[0, 0] = 0.0
+        hist.append(ns["evaluate"](env)["success"].tolist())
+    first = next(t for t, h in enumerate(hist) if h[0])
+    assert first == 5 + 10 - 1  # 0.5 s = 10 control steps of a held, still object
+    assert not any(h[1] for h in hist)  # no thumb: never a grasp
+
+
+def test_stage_facts_parse_the_hold_time():
+    from dexforge.rewards.stage_info import describe_stage
+    from dexforge.scene.config import SceneConfig
+
+    cfg = SceneConfig(name="t", objects=[{"name": "apple", "asset": "everyday/apple", "pos": [0, 0, 0]}],
+                      stages=[{"instruction": "grasp the apple", "method": "RL", "control_joint": "hand",
+                               "success": "at least three fingertips touch the apple and it does not slip for 0.5 s"}])
+    f = describe_stage(cfg.stages[0], cfg)
+    assert (f.action, f.min_contacts, f.hold_s) == ("grasp", 3, 0.5)

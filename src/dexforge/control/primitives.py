@@ -484,10 +484,11 @@ FINGERS_TO_HINGE = -1.0
 generated cabinet the arc then reached 1.21-1.44 rad vs 0.71-1.15 rad toward the hinge, docs/policy.md)."""
 
 
-FREE_REACH = float(__import__("os").environ.get("DXF_REACH", 0.35))
+FREE_REACH = 0.6
 """Free objects: the object point sits this fraction of the finger length along the fingers from the palm
-site (over the proximal phalanges: a power grasp that wraps fingers and thumb around it)."""
-FREE_GAP = float(__import__("os").environ.get("DXF_GAP", 0.01))
+site (0.35, over the proximal phalanges, put the thumb onto the apple during a top approach; neither value
+holds the bottle or the apple through the closing, docs/policy.md)."""
+FREE_GAP = 0.01
 """Free objects: metres between the object's surface (half its extent along the palm normal) and the palm."""
 
 

@@ -40,6 +40,8 @@ ENV_API = """\
 - per-episode caches (value when the current episode of each world started):
   env.start_object_pos(name): [N, 3]; env.start_object_quat(name): [N, 4];
   env.start_joint_qpos(name, joint): [N]; env.start_palm_pos: [N, 3]; env.start_robot_qpos: [N, J]
+- env.streak(key, cond): [N] int64 consecutive control steps (this one included) the bool [N] condition
+  `cond` has held in each world's current episode (per-key counter; calling twice in a step is harmless)
 - env.has_target: bool; env.target_pos: [N, 3], env.target_quat: [N, 4] the stage's target palm pose
   (only when env.has_target)
 """
@@ -53,6 +55,7 @@ Useful vectorised patterns:
 - lift height: `env.object_pos("apple")[:, 2] - env.start_object_pos("apple")[:, 2]`
 - fingers touching: `(env.contact_forces("apple")[:, :5] > 0.05).sum(-1)` -> [N] number of finger groups
 - joint progress: `(env.joint_qpos(o, j) - lo) / (hi - lo)` with `lo, hi = env.joint_limits(o, j)`
+- "for 0.5 s": `env.streak("hold", cond) >= round(0.5 / env.dt)`
 """
 
 
@@ -134,6 +137,8 @@ class EnvView:
         self._target_pos = None if target_pos is None else np.asarray(target_pos, dtype=float)  # [N, 3]
         self._target_quat = None if target_quat is None else np.asarray(target_quat, dtype=float)  # [N, 4]
         self._memo: dict[str, Any] = {}
+        self._streaks: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        """key -> (episode_step seen [N], count before that step [N], count at that step [N])."""
 
     # -------------------------------------------------------------------------------- bookkeeping
     def set_source(self, source) -> None:
@@ -169,6 +174,27 @@ class EnvView:
         sel = slice(None) if ids is None else np.asarray(ids).reshape(-1)
         self._target_pos[sel] = pos
         self._target_quat[sel] = quat
+
+    def streak(self, key: str, cond):
+        """Consecutive control steps [N] (int64 tensor) the bool condition ``cond`` [N] has held up to this
+        step in each world's current episode. Keyed by ``episode_step``: a repeated call in the same step
+        recomputes that step's count; a step that does not follow the last one seen (a new episode, a jump)
+        restarts the count."""
+        import torch
+
+        c = np.asarray(cond.detach().cpu().numpy() if hasattr(cond, "detach") else cond, dtype=bool).reshape(-1)
+        step = np.asarray(self.episode_step.numpy() if hasattr(self.episode_step, "numpy") else self.episode_step,
+                          dtype=np.int64).reshape(-1)
+        n = len(c)
+        seen, before, now = self._streaks.get(key, (np.full(n, -10), np.zeros(n, np.int64), np.zeros(n, np.int64)))
+        if len(seen) != n:
+            seen, before, now = np.full(n, -10), np.zeros(n, np.int64), np.zeros(n, np.int64)
+        same = step == seen
+        nxt = step == seen + 1
+        base = np.where(same, before, np.where(nxt, now, 0))
+        out = np.where(c, base + 1, 0).astype(np.int64)
+        self._streaks[key] = (step.copy(), base, out)
+        return torch.from_numpy(out.copy())
 
     def _capture(self) -> StateSnapshot:
         return self._snap if self._snap is not None else StateSnapshot.capture(self._src)

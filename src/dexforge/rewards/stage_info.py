@@ -54,6 +54,8 @@ class StageFacts:
     """rotate: radians to turn."""
     min_contacts: int = 3
     """grasp: finger groups in contact."""
+    hold_s: float = 0.0
+    """grasp: seconds the grip must hold without the object slipping ("does not slip for 0.5 s")."""
     object_size: list[float] | None = None
     """Extents of the object (m) when known."""
     has_target: bool = False
@@ -128,6 +130,8 @@ def describe_stage(stage, scene, *, sim=None) -> StageFacts:
         f.distance = dists[0]
     if (m := re.search(_NUM + r"\s*deg", low)) is not None:
         f.angle = float(m.group(1)) * 3.141592653589793 / 180.0
+    if (m := re.search(r"for\s+" + _NUM + r"\s*s\b", low)) is not None:
+        f.hold_s = float(m.group(1))
     words = {"two": 2, "three": 3, "four": 4, "five": 5}
     if (m := re.search(r"(two|three|four|five|\d)\s+(?:finger|fingertip)", low)) is not None:
         f.min_contacts = int(words.get(m.group(1), m.group(1)))

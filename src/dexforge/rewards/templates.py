@@ -13,6 +13,8 @@ from dexforge.rewards.stage_info import StageFacts
 
 CONTACT_N = 0.05
 """Contact force (N) above which a finger group counts as touching."""
+SLIP_SPEED = 0.03
+"""Object speed (m/s) under which a gripped object counts as not slipping (grasp success)."""
 
 
 def _anchor(f: StageFacts) -> str:
@@ -145,8 +147,13 @@ def _success(i: int, f: StageFacts) -> str:
             f"        ok = palm_d < {max(f.distance, 0.08)}\n"
         )
     elif a == "grasp":
+        # contact by the thumb and >= 2 fingers (or the parsed count), held without slipping for `hold_s`
+        fingers = max(min(f.min_contacts, 5) - 1, 2)
         body = (
-            f"    ok = (n_touch >= {min(f.min_contacts, 5)}) & (tip_d < 0.1)\n"
+            f"    touch = cf[:, :5] > {CONTACT_N}\n"
+            f"    grip = touch[:, 0] & (touch[:, 1:5].double().sum(-1) >= {fingers}) & (tip_d < 0.1)\n"
+            f"    still = torch.linalg.norm(env.object_linvel({o}), dim=-1) < {SLIP_SPEED}\n"
+            f"    ok = env.streak('grasp_hold', grip & still) >= max(1, round({max(f.hold_s, 0.0)} / env.dt))\n"
             + (f"    bad = bad | (torch.linalg.norm(env.object_pos({o}) - env.start_object_pos({o}), dim=-1) > 0.15)\n"
                if f.joint is None else "")
         )
