@@ -124,10 +124,10 @@ def test_streak_counts_consecutive_steps_and_restarts_on_new_episode():
 
 
 def test_grasp_success_needs_thumb_fingers_and_a_held_object_for_the_stated_time():
+    import torch
+
     from dexforge.rewards.stage_info import StageFacts
     from dexforge.rewards.templates import render_success
-
-    import torch
 
     src = render_success(StageFacts(action="grasp", object="apple", min_contacts=3, hold_s=0.5))
     ns: dict = {}
