@@ -499,26 +499,38 @@ def run_instruction(opts: RunOptions) -> dict[str, Any]:
 
 
 def _curve_png(path: Path, series: dict[str, list[float]], title: str) -> Path:
-    """A minimal line chart (no plotting dependency): each series scaled to [0, 1] over the x range."""
-    from dexforge.render import save_png
+    """Training curves per logged reward term and the success rate (matplotlib, Agg backend)."""
+    from dexforge.errors import require
 
-    h, w, pad = 240, 420, 20
-    img = np.full((h, w, 3), 255, np.uint8)
-    img[h - pad, pad : w - pad] = 0
-    img[pad : h - pad, pad] = 0
-    colors = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75)]
-    for c, (_, ys) in zip(colors, series.items(), strict=False):
-        y = np.asarray(ys, dtype=float)
-        if len(y) < 2 or not np.all(np.isfinite(y)):
-            continue
-        lo, hi = float(y.min()), float(y.max())
-        yn = (y - lo) / (hi - lo) if hi > lo else np.full_like(y, 0.5)
-        xs = np.linspace(pad, w - pad - 1, 400)
-        yi = np.interp(xs, np.linspace(pad, w - pad - 1, len(yn)), yn)
-        rows = (h - pad - 1 - yi * (h - 2 * pad - 2)).astype(int)
-        for dx in (0, 1):
-            img[np.clip(rows + dx, 0, h - 1), xs.astype(int)] = c
-    return save_png(path, img)
+    matplotlib = require("matplotlib", "rl")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rewards = {k: v for k, v in series.items() if k.startswith("reward/") and len(v) > 0}
+    success = series.get("rollout/success_rate", [])
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2), dpi=100)
+    for key, ys in rewards.items():
+        axes[0].plot(np.arange(1, len(ys) + 1), ys, label=key.removeprefix("reward/"), lw=1.4)
+    axes[0].set_title(f"{title}: reward terms (mean per step)", fontsize=9)
+    axes[0].set_xlabel("PPO update")
+    if rewards:
+        axes[0].legend(fontsize=7, loc="best")
+    axes[1].plot(np.arange(1, len(success) + 1), success, color="tab:green", lw=1.6)
+    axes[1].set_ylim(-0.05, 1.05)
+    axes[1].set_title("success rate (training rollouts)", fontsize=9)
+    axes[1].set_xlabel("PPO update")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp)
+    plt.close(fig)
+    import os
+
+    os.replace(tmp, path)
+    return path
 
 
 def write_run_report(out: Path, runner: TaskRunner, res: dict[str, Any]) -> dict[str, Any]:
@@ -553,7 +565,8 @@ def write_run_report(out: Path, runner: TaskRunner, res: dict[str, Any]) -> dict
         for s in states[:: max(1, len(states) // 150)]:
             mujoco.mj_setState(model, data, s, mujoco.mjtState.mjSTATE_INTEGRATION)
             mujoco.mj_forward(model, data)
-            frames.append(r.rgb(data, cams[0]))
+            # every camera side by side: one view is usually occluded by the arm
+            frames.append(np.concatenate([r.rgb(data, cam) for cam in cams], axis=1))
     videos.append(write_video(art / "rollout.mp4", frames, fps=20))
     ev = res["eval"]
     sections = [
