@@ -48,6 +48,13 @@ class PrimitiveConfig:
     """Largest arm joint-target change per control step (rad)."""
     damping: float = 0.05
     """Damping of the least-squares IK."""
+    thumb_lead: int = 0
+    """Control steps the thumb starts closing before the other fingers (0 = all at once). Free objects: the
+    thumb opposes first, then the fingers wrap and push the object onto it (closing all at once tipped the
+    bottle, docs/policy.md)."""
+    still_joints: tuple[str, ...] = ()
+    """Joint-name suffixes the grasp synergy leaves at their start value (free objects: ``LFJ4``, the little
+    finger's metacarpal cupping, which otherwise reaches the object first and pushes it away)."""
     integral: float = 0.0
     """Integral gain of the palm tracking (per control step, on the joint-space step): removes the steady
     error a P step on the measured joints leaves against gravity sag (~2 cm on a sideways-reaching UR10e);
@@ -130,7 +137,9 @@ class PalmController:
         sim, c = self.sim, self.cfg
         e = np.concatenate([pos - sim.palm_pos[ids], 0.3 * _quat_err(quat, sim.palm_quat[ids])], -1)  # [n, 6]
         jac = self.jacobians(ids)
-        jac[:, 3:] *= 0.3
+        free = np.isin(self.arm, sim.free_joint_ids)
+        jac[:, :, ~free] = 0.0  # frozen arm joints do not move (lift_inspire: the shoulder lift alone)
+        jac[:, 3:] *= 0.3 if free.sum() >= 6 else 0.0  # too few joints for the orientation: position only
         lam = c.damping**2 * np.eye(6)
         dq = np.einsum("nja,nj->na", jac, np.linalg.solve(jac @ jac.transpose(0, 2, 1) + lam, e[..., None])[..., 0])
         dq = np.clip(dq, -c.max_joint_step, c.max_joint_step)
@@ -231,9 +240,10 @@ class Approach(Primitive):
         return self._palm_track(self.start_q.copy(), pos, _slerp(q0, self.goal_quat, u1))
 
 
-def closing_posture(sim, obj_point: np.ndarray, closure: float) -> np.ndarray:
+def closing_posture(sim, obj_point: np.ndarray, closure: float, still: tuple[str, ...] = ()) -> np.ndarray:
     """Hand joint targets [N, J] closing toward ``obj_point`` [N, 3]: each non-wrist hand joint goes to the end
-    of its range that moves the fingertips (summed distance) toward the point, ``closure`` of the way."""
+    of its range that moves the fingertips (summed distance) toward the point, ``closure`` of the way; joints
+    whose name ends with one of ``still`` keep their current target."""
     model = sim.model
     d = mujoco.MjData(model)
     lay = sim.layout
@@ -249,6 +259,8 @@ def closing_posture(sim, obj_point: np.ndarray, closure: float) -> np.ndarray:
         mujoco.mj_kinematics(model, d)
         base = np.linalg.norm(d.site_xpos[tips] - obj_point[w], axis=-1).sum()
         for j in hand:
+            if still and model.joint(int(lay.joint_ids[j])).name.endswith(tuple(still)):
+                continue
             a = lay.qpos_adr[j]
             q0 = d.qpos[a]
             d.qpos[a] = q0 + 0.05
@@ -272,13 +284,19 @@ class Grasp(Primitive):
         super().__init__(sim, cfg)
         self.point_fn = point_fn
         self.closed = sim.robot_qpos_target.copy()
+        lay = sim.layout
+        self.thumb = np.array([sim.model.joint(int(lay.joint_ids[j])).name.rsplit("/", 1)[-1].startswith("TH")
+                               for j in self.hand])  # [H] thumb joints among the synergy's joints
 
     def _reset(self, ids):
-        full = closing_posture(self.sim, self.point_fn(self.sim), self.cfg.closure)
+        full = closing_posture(self.sim, self.point_fn(self.sim), self.cfg.closure, self.cfg.still_joints)
         self.closed[ids] = full[ids]
 
     def _targets(self):
-        u = self._ramp(self.cfg.close_steps)[:, None]
+        cs, lead = max(self.cfg.close_steps, 1), self.cfg.thumb_lead
+        u_th = np.clip((self.t + 1) / cs, 0.0, 1.0)[:, None]  # [N, 1]
+        u_f = np.clip((self.t + 1 - lead) / cs, 0.0, 1.0)[:, None]
+        u = np.where(self.thumb[None], u_th, u_f) if lead > 0 else u_f  # [N, H]
         out = self.start_q.copy()
         out[:, self.hand] = self.start_q[:, self.hand] + u * (self.closed[:, self.hand] - self.start_q[:, self.hand])
         return out
@@ -329,9 +347,11 @@ class _Squeeze(Primitive):
 class Lift(_Squeeze):
     """The palm rises ``height`` m straight up while squeezing."""
 
-    def __init__(self, sim, height: float | None = None, cfg=None, *, point_fn=None):
+    def __init__(self, sim, height: float | None = None, cfg=None, *, point_fn=None, squeeze: float | None = None):
         super().__init__(sim, cfg)
         self.point_fn = point_fn
+        if squeeze is not None:
+            self.squeeze = float(squeeze)
         self.height = self.cfg.lift_height if height is None else float(height)
 
     def palm_goal(self, u):
@@ -484,12 +504,19 @@ FINGERS_TO_HINGE = -1.0
 generated cabinet the arc then reached 1.21-1.44 rad vs 0.71-1.15 rad toward the hinge, docs/policy.md)."""
 
 
-FREE_REACH = 0.6
+FREE_REACH = 0.4
 """Free objects: the object point sits this fraction of the finger length along the fingers from the palm
-site (0.35, over the proximal phalanges, put the thumb onto the apple during a top approach; neither value
-holds the bottle or the apple through the closing, docs/policy.md)."""
-FREE_GAP = 0.01
-"""Free objects: metres between the object's surface (half its extent along the palm normal) and the palm."""
+site, over the proximal phalanges (a power grasp: the fingers wrap around the object instead of pushing it
+with their tips; 0.6 tipped the bottle, docs/policy.md)."""
+FREE_GAP = -0.02
+"""Free objects: metres between the object's surface (half its extent along the palm normal) and the palm
+site (negative: the palm ends against the object, so finger forces push it onto the palm, not away)."""
+FREE_THUMB_SHIFT = 0.03
+"""Free objects: metres the palm moves away from its thumb side (palm -x), so the thumb opposes the
+object's body instead of its edge (on the bottle: the thumb on the body, not on the shoulder)."""
+FREE_GRASP = {"thumb_lead": 15, "still_joints": ("LFJ4",)}
+""":class:`PrimitiveConfig` settings of free-object grasps (the priors apply them; door handles keep the
+all-at-once synergy that the cabinet chain was measured with)."""
 
 
 def finger_frame(sim) -> tuple[np.ndarray, float]:
@@ -553,7 +580,7 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
     centre, quat = resolve_target_pose(sim.scene, data, tgt)
     rot = quat_to_mat(quat)
     reach = 0.6 * flen
-    depth = 0.035
+    depth, shift = 0.035, 0.0
     obj = sim.layout.objects.get(str(target.get("object")))
     if target.get("handle") not in (None, False) and obj is not None:
         jl = next(iter(j for j in obj.joints.values() if j.handle_body_id is not None))
@@ -580,8 +607,10 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
             centre = centre + (0.5 * (a + b) - centre @ rot[:, 2]) * rot[:, 2]  # centred along the normal
         depth = size + FREE_GAP
         reach = FREE_REACH * flen
+        shift = FREE_THUMB_SHIFT
     grip = rot @ np.array([fdir[0] * reach, fdir[1] * reach, depth])
     pos = centre - grip - standoff * rot[:, 2]
+    pos = pos - shift * rot[:, 0]
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, rot.reshape(9))
     return pos, q / np.linalg.norm(q)

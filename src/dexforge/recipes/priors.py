@@ -28,6 +28,9 @@ STANDOFF = 0.08
 """Metres between the collision-checked pre-grasp pose and the grasp pose (along the palm normal)."""
 CARRY_LIFT = 0.12
 """Metres a carry stage lifts the held object before moving it."""
+FREE_SQUEEZE = 0.1
+"""Radians the closed-ish finger joints move further while a free object is lifted or carried (continuing
+the closing synergy instead made the thumb slide off the bottle during the lift, docs/policy.md)."""
 
 
 @dataclass
@@ -94,7 +97,8 @@ def plan_segments(rs) -> list[PlanSegment]:
                 PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt), [str(obj)], "final_approach", cartesian=True)]
     if kind == "carry":
         held = [str(rs.facts.object)]
-        pt = _object_point(rs.facts)
+        # free objects: the hand holds its grasp targets while carried (closing further made it slip)
+        pt = None if rs.facts.joint is None else _object_point(rs.facts)
         return [PlanSegment(lambda sim, w: (sim.palm_pos[w] + np.array([0.0, 0.0, CARRY_LIFT]), sim.palm_quat[w].copy()),
                             held, "lift", pt, pre_steps=15),
                 PlanSegment(lambda sim, w: stage_goal(sim, w, rs), held, "carry", pt)]
@@ -143,8 +147,12 @@ def _single(sim, rs, f, init_q, cfg):
             return P.Approach(sim, cfg, goal_fn=lambda s, ids: _goals(s, ids, rs), standoff=STANDOFF)
         return P.Hold(sim, cfg)
     if a == "grasp":
+        if f.joint is None:  # free object: thumb first, no little-finger cupping
+            cfg = P.PrimitiveConfig(**{**cfg.__dict__, **P.FREE_GRASP})
         return P.Grasp(sim, _object_point(f), cfg)
     if a == "lift":
+        if f.joint is None:  # free object: hold the grasp's targets, a slight squeeze (closing on tips it)
+            return P.Lift(sim, f.lift_height + 0.04, cfg, squeeze=FREE_SQUEEZE)
         return P.Lift(sim, f.lift_height + 0.04, cfg, point_fn=_object_point(f))
     if a in ("move", "place", "push"):
         dest = _dest_point(sim, rs, f)
@@ -154,8 +162,8 @@ def _single(sim, rs, f, init_q, cfg):
             d[:, 2] = 0.0
             return d
 
-        pt = _object_point(f)
-        lift = P.Lift(sim, CARRY_LIFT if a != "push" else 0.0, cfg, point_fn=pt)
+        pt = None if f.joint is None else _object_point(f)
+        lift = P.Lift(sim, CARRY_LIFT if a != "push" else 0.0, cfg, point_fn=pt, squeeze=FREE_SQUEEZE)
         return P.Sequence(sim, [lift, P.Translate(sim, offset, cfg, point_fn=pt)], [cfg.move_steps + 10, cfg.move_steps + 10], cfg)
     if a == "release":
         return P.Release(sim, init_q, cfg)
