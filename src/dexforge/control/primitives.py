@@ -511,6 +511,9 @@ with their tips; 0.6 tipped the bottle, docs/policy.md)."""
 FREE_GAP = -0.02
 """Free objects: metres between the object's surface (half its extent along the palm normal) and the palm
 site (negative: the palm ends against the object, so finger forces push it onto the palm, not away)."""
+FREE_GAP_TOP = -0.01
+""":data:`FREE_GAP` of top grasps (palm normal within 45 deg of vertical): -0.02 pressed the apple enough to
+fail the approach (0/8 in the bench)."""
 FREE_THUMB_SHIFT = 0.03
 """Free objects: metres the palm moves away from its thumb side (palm -x), so the thumb opposes the
 object's body instead of its edge (on the bottle: the thumb on the body, not on the shoulder)."""
@@ -605,7 +608,7 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
             a, b = extent_along(sim.model, data, obj.geom_ids, rot[:, 2])
             size = 0.5 * (b - a)
             centre = centre + (0.5 * (a + b) - centre @ rot[:, 2]) * rot[:, 2]  # centred along the normal
-        depth = size + FREE_GAP
+        depth = size + (FREE_GAP_TOP if abs(rot[2, 2]) > 0.7 else FREE_GAP)
         reach = FREE_REACH * flen
         shift = FREE_THUMB_SHIFT
     grip = rot @ np.array([fdir[0] * reach, fdir[1] * reach, depth])
