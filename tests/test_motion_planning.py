@@ -166,6 +166,21 @@ def test_planner_reaches_target_around_obstacle():
     np.testing.assert_allclose(data.xpos[built.objects["apple"].body_id][:2], [0.1, 0.3], atol=5e-3)
 
 
+def test_plans_repeat_within_a_process():
+    """OMPL is re-seeded per plan: a plan after other plans in the same process follows the same path."""
+    built = _wall_scene()
+    data = built.make_data()
+    target = {"object": "apple", "offset": [0, 0, 0.12], "approach": "top"}
+    cfg = PlannerConfig(time_limit=5.0, seed=5)
+    first = plan_stage(built, data, target, config=cfg)
+    plan_stage(built, data, target, config=PlannerConfig(time_limit=5.0, seed=11))  # consumes other numbers
+    again = plan_stage(built, data, target, config=cfg)
+    assert first.planner == again.planner == "RRTConnect"
+    assert first.waypoints.shape == again.waypoints.shape
+    np.testing.assert_allclose(first.waypoints, again.waypoints, atol=1e-9)
+    np.testing.assert_allclose(first.positions, again.positions, atol=1e-9)
+
+
 def test_no_plan_in_time_is_a_recorded_failure():
     built = _wall_scene()
     data = built.make_data()

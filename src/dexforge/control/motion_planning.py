@@ -88,8 +88,9 @@ class PlannerConfig:
     """Contacts shallower than this (m) do not count as collisions."""
     try_direct: bool = True
     """Skip the planner when the straight joint-space segment is already collision-free."""
-    seed: int = 0
-    """Seed of OMPL's random number generator; OMPL takes it once per process (the first plan's wins)."""
+    seed: int | None = 0
+    """Seed of OMPL's random number generator, re-set before every plan (same start, goal and scene -> same
+    path, whatever was planned before in the process); None keeps OMPL's process-wide stream."""
     unbounded_limit: float = 2 * np.pi
     """Bounds used for joints without limits."""
 
@@ -302,7 +303,20 @@ def _pose_error(data: mujoco.MjData, site_id: int, target_pos, target_quat) -> t
 # ---------------------------------------------------------------------------------------------- planning
 
 
-_OMPL_SEEDED = False
+def _seed_ompl(ou, seed: int | None) -> None:
+    """Re-seed OMPL's seed generator so the RNGs this plan creates (planner, samplers, simplifier) repeat.
+
+    ``RNG.setSeed`` after the first random number logs "Changing seed now will not lead to deterministic
+    sampling" but still re-seeds the generator that seeds every new RNG instance; the plan's RNGs are all
+    created after this call, so the plan is reproducible (checked in tests/test_motion_planning.py). The
+    message is silenced here. OMPL seeds must be > 0.
+    """
+    if seed is None:
+        ou.setLogLevel(ou.LOG_ERROR)
+        return
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(int(seed) + 1)
+    ou.setLogLevel(ou.LOG_ERROR)
 
 
 def _ompl_plan(start: np.ndarray, goal: np.ndarray, bounds: np.ndarray, checker: CollisionChecker,
@@ -311,11 +325,7 @@ def _ompl_plan(start: np.ndarray, goal: np.ndarray, bounds: np.ndarray, checker:
     ob = require("ompl.base", "planning")
     og = require("ompl.geometric", "planning")
     ou = require("ompl.util", "planning")
-    ou.setLogLevel(ou.LOG_ERROR)
-    global _OMPL_SEEDED
-    if not _OMPL_SEEDED:  # OMPL accepts one seed per process, before its first random number
-        ou.RNG.setSeed(int(cfg.seed) + 1)
-        _OMPL_SEEDED = True
+    _seed_ompl(ou, cfg.seed)
     dim = len(start)
     space = ob.RealVectorStateSpace(dim)
     b = ob.RealVectorBounds(dim)
