@@ -283,7 +283,7 @@ def test_bundle_normalizes_actions_and_states(bundle, demos):
 def test_epsilon_prediction_and_time_cap(demos):
     ds, _ = demos
     cfg = TrainConfig(horizon=8, dim=16, diffusion_steps=20, steps=100_000, max_seconds=1.0, dyn_steps=5,
-                      batch=8, prediction="epsilon", methods=("joint",), warmup=1)
+                      batch=8, prediction="epsilon", methods=("joint",), warmup=1, action_weight=4.0)
     b = train_all(ds, cfg, log=lambda m: None)
     assert 1 <= b["stats"]["joint_steps"] < 100_000  # stopped by the wall-clock cap
     p = Planner(b, "ours", cfg=PlanConfig(steps=3, samples=2, guide_iters=1))

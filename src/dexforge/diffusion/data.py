@@ -90,7 +90,7 @@ def collect_door_demos(n_episodes: int = 40, goal: float = 1.57, noise: float = 
     for ep in range(n_episodes):
         obs, _ = e.reset(seed=seed * 100_000 + ep)
         cfg = DoorScriptConfig(goal=goal + rng.uniform(-0.05, 0.05), noise=noise,
-                               arm_rate=float(rng.uniform(0.065, 0.085)))
+                               arm_rate=float(rng.uniform(0.04, 0.06)))
         pol = DoorScript(e, cfg, rng)
         states, actions = [obs_to_state("door", obs)], []
         for _ in range(episode_steps):

@@ -25,13 +25,13 @@ class DoorScriptConfig:
     """Target hinge angle (rad)."""
     latch_release: float = 1.35
     """Latch angle (rad) after which the controller starts pulling."""
-    arm_rate: float = 0.08
+    arm_rate: float = 0.05
     """Max change of an arm joint target per step (rad or m)."""
     noise: float = 0.0
     """Std of Gaussian noise added to the normalized actions (demo diversity)."""
-    reach_steps: int = 30
+    reach_steps: int = 40
     """Steps spent approaching the handle."""
-    grasp_steps: int = 12
+    grasp_steps: int = 15
     """Steps spent closing the fingers."""
 
 

@@ -45,6 +45,8 @@ class TrainConfig:
     """AdamW weight decay."""
     ema: float = 0.995
     """EMA decay of the diffusion weights that are saved and sampled (0: no EMA)."""
+    action_weight: float = 1.0
+    """Loss weight of the action entries of the joint model (the executed part of the plan; states weigh 1)."""
     dyn_loss_weight: float = 0.1
     """Weight of the dynamics-consistency loss on the joint model's x0 prediction."""
     cond_dropout: float = 0.25
@@ -184,6 +186,11 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
         known = torch.zeros(1, H, D, dtype=torch.bool)  # entries given at sampling time (s_0)
         if kind != "action":
             known[:, 0, D - sd :] = True
+        wts = torch.ones(1, H, D)  # [1, H, D] per-entry loss weights, mean 1 over the unknown entries
+        if kind == "joint":
+            wts[..., :ad] = cfg.action_weight
+        wts = wts.masked_fill(known, 0.0)
+        wts = wts / wts.sum() * (~known).sum()
         tk = time.time()
         step, run_loss = 0, None
         for step in range(cfg.steps):
@@ -210,7 +217,7 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
             else:
                 x0_hat = (xt - (1 - ab).sqrt() * out_) / ab.sqrt()
                 err = (out_ - noise) ** 2
-            loss = err.masked_fill(known, 0.0).sum() / (~known).sum().clamp(min=1) / cfg.batch
+            loss = (err * wts).sum() / (~known).sum().clamp(min=1) / cfg.batch
             if kind == "joint" and cfg.dyn_loss_weight > 0:
                 a_hat, s_hat = x0_hat[..., :ad], x0_hat[..., ad:]
                 w = (ab.squeeze(-1) > 0.5).float()  # trust the x0 estimate only at low noise
