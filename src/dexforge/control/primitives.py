@@ -302,6 +302,18 @@ class Grasp(Primitive):
         return out
 
 
+def squeeze_posture(sim, q: np.ndarray, amount: float) -> np.ndarray:
+    """Joint targets [N, J] that tighten the grip of posture ``q`` [N, J]: every closed-ish joint (more than
+    0.05 rad from its range centre) moves ``amount`` rad further from the centre (toward where it went),
+    within its range; the other joints keep ``q``."""
+    lay = sim.layout
+    lo, hi = lay.joint_range[:, 0], lay.joint_range[:, 1]  # [J]
+    limited = np.isfinite(lo) & np.isfinite(hi)  # [J] unlimited joints keep q
+    mid = np.where(limited, 0.5 * (lo + hi), 0.0)
+    closed = limited & (np.abs(q - mid) > 0.05)  # [N, J]
+    return np.clip(q + amount * np.sign(q - mid) * closed, lo, hi)
+
+
 class _Squeeze(Primitive):
     """Palm-space motion while the hand keeps (and tightens) its start grip.
 
@@ -326,13 +338,7 @@ class _Squeeze(Primitive):
             h = self.hand
             out[:, h] = self.start_q[:, h] + u * (self.closed[:, h] - self.start_q[:, h])
             return out
-        lay = self.sim.layout
-        q = self.start_q[:, self.hand]
-        lo, hi = lay.joint_range[self.hand, 0], lay.joint_range[self.hand, 1]
-        mid = 0.5 * (lo + hi)
-        # tighten: move each closed-ish joint a little further from its range centre (toward where it went)
-        direction = np.sign(q - mid)
-        out[:, self.hand] = np.clip(q + self.squeeze * direction * (np.abs(q - mid) > 0.05), lo, hi)
+        out[:, self.hand] = squeeze_posture(self.sim, self.start_q, self.squeeze)[:, self.hand]
         return out
 
     def palm_goal(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -69,7 +69,9 @@ def rollout_stage(stage: StageEnv, pool: np.ndarray, *, policy: Callable[[np.nda
             rec_obs.append(_base_obs(sim)[:k])
             rec_st.append(sim.get_state()[:k])
         if plan_target is not None:
-            ok, nsteps, fails = _run_plans(stage, plan_target, record, (rec_obs, rec_tgt, rec_rew, rec_st), k)
+            grip = _start_targets(stage, padded)
+            ok, nsteps, fails = _run_plans(stage, plan_target, record, (rec_obs, rec_tgt, rec_rew, rec_st), k,
+                                           grip=grip)
             failures += fails
             s, f = stage.evaluate()
             succ = s & ok
@@ -128,10 +130,28 @@ def _segments(target) -> list:
                         list(target.get("ignore_objects", ())), "goal")]
 
 
-def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps: int = 10):
+def _start_targets(stage: StageEnv, rows: np.ndarray) -> np.ndarray | None:
+    """Joint targets [N, J] the start states ``rows`` were recorded with (their ``ctrl``: e.g. the grasp's
+    closing targets), which :meth:`StageEnv.reset_worlds` replaced by the measured angles of frozen joints."""
+    if stage.start_states is None:
+        return None
+    from dexforge.learn.ppo import refreeze
+
+    sim = stage.sim
+    ids = np.arange(stage.num_envs)
+    sim.set_state(stage.start_states[rows], ids)
+    grip = sim.targets.copy()  # [N, J]
+    refreeze(sim, ids)  # the same state and freeze reset_worlds left
+    stage.view.refresh()
+    return grip
+
+
+def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps: int = 10,
+               grip: np.ndarray | None = None):
     """Plan each segment per world (one plan per distinct state) and execute them together, segment after
-    segment; a world whose plan fails stops there. Returns (ok [N], control steps, failure records)."""
-    from dexforge.control.motion_planning import PlanningError, describe_target, plan_to_pose
+    segment; a world whose plan fails stops there. ``grip`` [N, J]: the start states' own joint targets
+    (segments with ``squeeze`` tighten these). Returns (ok [N], control steps, failure records)."""
+    from dexforge.control.motion_planning import PlannerConfig, PlanningError, describe_target, plan_to_pose
 
     sim, n = stage.sim, stage.num_envs
     ok, failures, total = np.ones(n, dtype=bool), [], 0
@@ -149,8 +169,10 @@ def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps
                 desc = f"{seg.name}: " + (describe_target(target) if isinstance(target, dict) else "stage goal")
                 try:
                     pos, quat = seg.goal(sim, int(w))
+                    speed = getattr(seg, "max_joint_speed", None)
+                    pcfg = PlannerConfig() if speed is None else PlannerConfig(max_joint_speed=float(speed))
                     cache[key] = plan_to_pose(sim.scene, sim.world_data(int(w)), pos, quat,
-                                              ignore_objects=seg.ignore_objects, target_desc=desc)
+                                              ignore_objects=seg.ignore_objects, target_desc=desc, config=pcfg)
                 except PlanningError as exc:
                     cache[key] = {"success": False, "segment": seg.name, "reason": exc.reason, "message": str(exc)}
             rec = cache[key]
@@ -175,8 +197,19 @@ def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps
             hand = np.setdiff1d(sim.layout.groups.get("hand", np.zeros(0, np.int64)),
                                 sim.layout.groups.get("wrist", np.zeros(0, np.int64)))
             closed = closing_posture(sim, seg.squeeze_point(sim), pc.closure)  # [N, J]
+        squeezed = None
+        if float(getattr(seg, "squeeze", 0.0)) > 0.0:
+            from dexforge.control.primitives import squeeze_posture
+
+            base = grip if grip is not None else sim.robot_qpos
+            squeezed = squeeze_posture(sim, base, float(seg.squeeze))  # [N, J]
+            hand = squeezed_joints(sim)  # noqa: F841 - used below
         for t in range(horizon):
             targets = sim.targets.copy()
+            if squeezed is not None:
+                u = min((t + 1) / max(pre, 1), 1.0)
+                rows = np.asarray(list(plans), dtype=np.int64)
+                targets[np.ix_(rows, hand)] = (hand0 + u * (squeezed - hand0))[np.ix_(rows, hand)]
             for w, p in plans.items():
                 targets[w, arm] = p.positions[min(max(t - pre, 0), len(p.positions) - 1)]
             if closed is not None:
@@ -198,6 +231,12 @@ def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps
     return ok, total, failures
 
 
+def squeezed_joints(sim) -> np.ndarray:
+    """Hand joints a grip squeezes: the ``hand`` group without the wrist."""
+    return np.setdiff1d(sim.layout.groups.get("hand", np.zeros(0, np.int64)),
+                        sim.layout.groups.get("wrist", np.zeros(0, np.int64)))
+
+
 def _record_step(stage: StageEnv, bufs, k: int) -> None:
     sim = stage.sim
     obs_b, tgt_b, rew_b, st_b = bufs
@@ -216,7 +255,9 @@ def _run_cartesian(stage: StageEnv, seg, ok: np.ndarray, record: bool, bufs, k: 
 
     sim, n = stage.sim, stage.num_envs
     steps = int(getattr(seg, "cartesian_steps", 40))
-    prim = Approach(sim, PrimitiveConfig(move_steps=max(1, int(0.6 * steps)), integral=0.15))
+    line = max(1, int(0.6 * steps))
+    pc = PrimitiveConfig(move_steps=line, integral=0.15)
+    prim = Approach(sim, pc)
     ids = np.arange(n)
     prim.reset(ids)
     pos, quat = sim.palm_pos.copy(), sim.palm_quat.copy()

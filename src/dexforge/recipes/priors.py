@@ -28,6 +28,8 @@ STANDOFF = 0.08
 """Metres between the collision-checked pre-grasp pose and the grasp pose (along the palm normal)."""
 CARRY_LIFT = 0.12
 """Metres a carry stage lifts the held object before moving it."""
+CARRY_SPEED = 0.3
+"""Peak arm joint speed (rad/s) while a free object is carried (lift and move segments)."""
 FREE_SQUEEZE = 0.1
 """Radians the closed-ish finger joints move further while a free object is lifted or carried (continuing
 the closing synergy instead made the thumb slide off the bottle during the lift, docs/policy.md)."""
@@ -53,6 +55,14 @@ class PlanSegment:
     approach, where a joint-space straight line sweeps the hand through the object."""
     cartesian_steps: int = 60
     """Control steps of a Cartesian segment (the line takes 60 % of them, the rest settles)."""
+    max_joint_speed: float | None = None
+    """Peak arm joint speed (rad/s) of the planned trajectory; None: the planner default (1 rad/s). Carrying a
+    free object uses ``CARRY_SPEED``: at 1 rad/s the palm moved at ~0.4 m/s and flung the apple out of a
+    3-finger grip (docs/policy.md)."""
+    squeeze: float = 0.0
+    """Radians every closed-ish hand joint moves further (from its range centre) while the segment runs, ramped
+    in over the ``pre_steps``: a held free object's grip. A stage restored from the grasp's end states starts
+    with the hand targets at the measured angles (no grip force at all), so holding them drops the object."""
 
 
 def _goal_kind(rs) -> str:
@@ -99,9 +109,11 @@ def plan_segments(rs) -> list[PlanSegment]:
         held = [str(rs.facts.object)]
         # free objects: the hand holds its grasp targets while carried (closing further made it slip)
         pt = None if rs.facts.joint is None else _object_point(rs.facts)
+        sq, speed = (FREE_SQUEEZE, CARRY_SPEED) if pt is None else (0.0, None)
         return [PlanSegment(lambda sim, w: (sim.palm_pos[w] + np.array([0.0, 0.0, CARRY_LIFT]), sim.palm_quat[w].copy()),
-                            held, "lift", pt, pre_steps=15),
-                PlanSegment(lambda sim, w: stage_goal(sim, w, rs), held, "carry", pt)]
+                            held, "lift", pt, pre_steps=15, squeeze=sq, max_joint_speed=speed),
+                PlanSegment(lambda sim, w: stage_goal(sim, w, rs), held, "carry", pt, squeeze=sq,
+                            max_joint_speed=speed)]
     return [PlanSegment(lambda sim, w: stage_goal(sim, w, rs), [], "goal")]
 
 
