@@ -26,7 +26,7 @@ def test_diffuse_pipeline_tiny(tmp_path):
     stats = json.loads(res.stdout)
     assert stats["kept"] == 3 and stats["attempts"] == 3 and (demos / "demos.npz").exists()
     res = r.invoke(app, ["diffuse", "train", "--data", str(demos), "--out", str(run), "--steps", "5",
-                         "--dyn-steps", "5", "--horizon", "8", "--dim", "16", "--json"])
+                         "--dyn-steps", "5", "--horizon", "8", "--dim", "16", "--methods", "joint,state", "--json"])
     assert res.exit_code == 0, res.output
     assert (run / "model.pt").exists() and json.loads(res.stdout)["windows"] > 0
     for method, guidance in (("ours", "model"), ("diffuser-guided", "hand")):
@@ -40,3 +40,5 @@ def test_diffuse_pipeline_tiny(tmp_path):
     assert (run / "guidance_door-open-30.py").read_text().count("def guidance_energy") == 1
     res = r.invoke(app, ["diffuse", "eval", str(run), "--task", "door-open-45"])
     assert res.exit_code != 0
+    res = r.invoke(app, ["diffuse", "eval", str(run), "--task", "door-open-30", "--method", "diffusion-policy"])
+    assert res.exit_code != 0  # no action-only model in this run: an actionable error, not a crash

@@ -44,16 +44,16 @@ def register(app: typer.Typer) -> None:
     @sub.command("train")
     def train(data: Path = typer.Option(..., help="directory holding demos.npz"),
               out: Path = typer.Option(..., help="run directory"),
-              steps: int = typer.Option(3000, help="gradient steps per diffusion model (upper bound)"),
+              steps: int = typer.Option(6000, help="gradient steps per diffusion model (upper bound)"),
               max_minutes: float = typer.Option(9.0, help="wall-clock cap for the diffusion models together (0: none)"),
               dyn_steps: int = typer.Option(1500, help="gradient steps for dynamics/inverse models"),
               horizon: int = typer.Option(16, help="planning horizon H"),
               dim: int = typer.Option(32, help="U-Net base width"),
               batch: int = typer.Option(64, help="batch size"),
               prediction: str = typer.Option("sample", help="sample (x0) | epsilon"),
-              methods: str = typer.Option("joint,state,action",
+              methods: str = typer.Option("joint",
                                           help="models to train: joint (ours), state (Diffuser, Decision Diffuser), "
-                                               "action (Diffusion Policy)"),
+                                               "action (Diffusion Policy); e.g. joint,state,action for the baselines"),
               json_out: bool = typer.Option(False, "--json")):
         """Train the dynamics model and the diffusion models (joint, state-only, action-only)."""
         from dexforge.cli._common import echo_json

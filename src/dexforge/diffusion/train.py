@@ -29,7 +29,7 @@ class TrainConfig:
     """Number of training diffusion steps N."""
     prediction: str = "sample"
     """What the denoiser predicts: ``sample`` (x0, as Diffuser's default) or ``epsilon`` (DDPM noise)."""
-    steps: int = 3000
+    steps: int = 6000
     """Gradient steps per diffusion model (upper bound; see ``max_seconds``)."""
     max_seconds: float = 0.0
     """Wall-clock cap for all diffusion models together, split evenly (0: no cap; steps only)."""
