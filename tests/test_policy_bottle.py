@@ -50,8 +50,11 @@ def test_bottle_chain_succeeds_from_primitive_priors(bottle_task):
     # the lifted bottle ends well above the table, held by the fingers
     assert r.sim.object_pos("bottle")[:, 2].min() > 0.09
     assert (r.sim.contact_forces("bottle")[:, 1:5] > 1.0).sum(-1).min() >= 2  # >= 2 fingers still squeezing
-    # not asserted: a second chain in the same process (other OMPL stand-off paths) loses the MP-mode grasp
-    # (docs/policy.md, known gaps)
+    # chains after other plans in the same process repeat it (OMPL re-seeded per plan; before, the second
+    # chain planned other stand-off paths and lost the grasp: approach 2/2, grasp 0/2)
+    for _ in range(2):
+        ev = r.chain(2)
+        assert [s["succeeded"] for s in ev["per_stage"]] == [2, 2, 2], ev["per_stage"]
 
 
 def test_free_object_grasp_prior_closes_the_thumb_first(bottle_task):
