@@ -95,6 +95,13 @@ class RunStage:
     facts: StageFacts
     substages: list[RunStage] | None = None
     """``no_subgoal``: the task's stages (their targets build the whole-task primitive schedule)."""
+    pregrasp: bool = True
+    """An approach stage followed by a grasp: its goal is the grasp pose. An approach with nothing to grasp
+    next (e.g. "reach above the apple") goes to its own target pose."""
+
+
+def _pregrasp_flags(facts: list[StageFacts]) -> list[bool]:
+    return [k + 1 < len(facts) and facts[k + 1].action == "grasp" for k in range(len(facts))]
 
 
 def mode_stages(cfg, mode: str, sim) -> list[RunStage]:
@@ -108,17 +115,18 @@ def mode_stages(cfg, mode: str, sim) -> list[RunStage]:
         last = cfg.stages[-1]
         whole = StageFacts(**{**facts[-1].to_dict(), "actions": [f.to_dict() for f in facts], "has_target": False})
         subs = [RunStage(st.name or st.instruction, st.instruction, "RL", "both", STAGE_STEPS, str(st.success or ""),
-                         st.target, f) for st, f in zip(cfg.stages, facts, strict=True)]
+                         st.target, f, pregrasp=pg)
+                for st, f, pg in zip(cfg.stages, facts, _pregrasp_flags(facts), strict=True)]
         return [RunStage("task", cfg.instruction or "; ".join(s.instruction for s in cfg.stages), "RL", "both",
                          TASK_STEPS, str(last.success or ""), None, whole, subs)]
     out = []
-    for st, f in zip(cfg.stages, facts, strict=True):
+    for st, f, pg in zip(cfg.stages, facts, _pregrasp_flags(facts), strict=True):
         method = st.method if mode == "motion_planning" else "RL"
         control = "both" if mode == "subgoals" else st.control_joint
         if method == "RL" and mode != "motion_planning" and st.method == "motion_planning":
             control = "both" if mode == "subgoals" else st.control_joint
         out.append(RunStage(st.name or st.instruction, st.instruction, method, control, STAGE_STEPS,
-                            str(st.success or ""), st.target, f))
+                            str(st.success or ""), st.target, f, pregrasp=pg))
     return out
 
 

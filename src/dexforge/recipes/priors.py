@@ -70,7 +70,7 @@ def _goal_kind(rs) -> str:
     if not rs.target:
         return "none"
     if a == "approach":
-        return "grasp"
+        return "grasp" if getattr(rs, "pregrasp", True) else "pose"
     if a in ("move", "place", "push") and rs.facts.object and rs.facts.object != rs.target.get("object"):
         return "carry"
     return "pose"
