@@ -19,7 +19,6 @@ import numpy as np
 from dexforge.assets.robots.base import CONTACT_GROUPS
 from dexforge.errors import ConfigError
 from dexforge.scene.config import RandomizationConfig
-from dexforge.sim import _math
 from dexforge.sim.control import ControlSpec, action_to_targets, free_joints
 from dexforge.sim.instrument import instrument
 from dexforge.sim.layout import (
@@ -30,6 +29,7 @@ from dexforge.sim.layout import (
     layout_from_built,
 )
 from dexforge.sim.randomize import Randomizer
+from dexforge.utils.quat import quat_rotate
 
 _VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 _NONE = int(mujoco.mjtStage.mjSTAGE_NONE)
@@ -420,7 +420,7 @@ class BatchSim:
         if o.free_dof_adr is None:
             return np.zeros((self.num_envs, 3))
         a = o.free_dof_adr
-        return _math.rotate(self._xquat[:, o.body_id], self._qvel[:, a + 3 : a + 6])
+        return quat_rotate(self._xquat[:, o.body_id], self._qvel[:, a + 3 : a + 6])
 
     def _joint(self, name: str, joint: str):
         o = self._obj(name)

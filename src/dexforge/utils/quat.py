@@ -55,8 +55,12 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
 
 
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors v [..., 3] by quaternions q [..., 4]."""
-    return np.einsum("...ij,...j->...i", quat_to_mat(q), np.asarray(v, dtype=float))
+    """Rotate vectors v [..., 3] by unit quaternions q [..., 4] (v + 2w(u x v) + 2u x (u x v))."""
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
 
 
 def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
