@@ -28,23 +28,26 @@ def lathe(profile: np.ndarray, segments: int = 32) -> tuple[np.ndarray, np.ndarr
         axis=-1,
     )  # [R, S, 3]
     verts = np.concatenate([[[0, 0, p[0, 1]]], rings.reshape(-1, 3), [[0, 0, p[-1, 1]]]])
-    n_r = len(inner)
-    bottom, top = 0, len(verts) - 1
+    return orient_outward(verts, _capped_ring_faces(len(inner), segments))
+
+
+def _capped_ring_faces(n_rings: int, segments: int) -> np.ndarray:
+    """Faces [F, 3] of vertices laid out as (start cap, n_rings rings of ``segments``, end cap)."""
+    start, end = 0, 1 + n_rings * segments
 
     def vid(r, k):
         return 1 + r * segments + (k % segments)
 
     faces = []
     for k in range(segments):
-        faces.append((bottom, vid(0, k + 1), vid(0, k)))
-        faces.append((top, vid(n_r - 1, k), vid(n_r - 1, k + 1)))
-    for r in range(n_r - 1):
+        faces.append((start, vid(0, k + 1), vid(0, k)))
+        faces.append((end, vid(n_rings - 1, k), vid(n_rings - 1, k + 1)))
+    for r in range(n_rings - 1):
         for k in range(segments):
             a, b, c, d = vid(r, k), vid(r, k + 1), vid(r + 1, k + 1), vid(r + 1, k)
             faces.append((a, b, c))
             faces.append((a, c, d))
-    faces = np.asarray(faces, dtype=np.int32)
-    return orient_outward(verts, faces)
+    return np.asarray(faces, dtype=np.int32)
 
 
 def tube(path: np.ndarray, radii: np.ndarray, segments: int = 16) -> tuple[np.ndarray, np.ndarray]:
@@ -67,22 +70,7 @@ def tube(path: np.ndarray, radii: np.ndarray, segments: int = 16) -> tuple[np.nd
     ring = (np.cos(th)[None, :, None] * normals[:, None] + np.sin(th)[None, :, None] * binormals[:, None])
     rings = path[:, None] + radii[:, None, None] * ring  # [K, S, 3]
     verts = np.concatenate([[path[0]], rings.reshape(-1, 3), [path[-1]]])
-    K = len(path)
-    start, end = 0, len(verts) - 1
-
-    def vid(r, k):
-        return 1 + r * segments + (k % segments)
-
-    faces = []
-    for k in range(segments):
-        faces.append((start, vid(0, k + 1), vid(0, k)))
-        faces.append((end, vid(K - 1, k), vid(K - 1, k + 1)))
-    for r in range(K - 1):
-        for k in range(segments):
-            a, b, c, d = vid(r, k), vid(r, k + 1), vid(r + 1, k + 1), vid(r + 1, k)
-            faces.append((a, b, c))
-            faces.append((a, c, d))
-    return orient_outward(verts, np.asarray(faces, dtype=np.int32))
+    return orient_outward(verts, _capped_ring_faces(len(path), segments))
 
 
 def box_mesh(half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
