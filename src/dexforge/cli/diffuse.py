@@ -18,27 +18,27 @@ def register(app: typer.Typer) -> None:
               episodes: int = typer.Option(100, help="scripted episodes to run"),
               seed: int = typer.Option(0),
               keep_failures: bool = typer.Option(False, help="keep unsuccessful episodes too"),
+              goals: str = typer.Option("full", help="goal set: full | train-half (the half a *-half task trains on)"),
               minari: str = typer.Option("", help="load a local Minari dataset id instead (e.g. D4RL/door/expert-v2)"),
               json_out: bool = typer.Option(False, "--json")):
         """Collect demonstrations for the training-distribution goal (door: scripted 90° opening)."""
         from dexforge.cli._common import echo_json
-        from dexforge.diffusion.data import collect_door_demos, load_minari
-        from dexforge.errors import ConfigError
+        from dexforge.diffusion.data import load_minari
+        from dexforge.diffusion.demos import collect_demos
         from dexforge.utils.io import atomic_write_json
 
         t0 = time.time()
         if minari:
             ds = load_minari(minari, env)
             stats = {"source": ds.source, "episodes": len(ds.lengths)}
-        elif env == "door":
-            ds, stats = collect_door_demos(episodes, seed=seed, keep_failures=keep_failures)
         else:
-            raise ConfigError(f"no scripted demonstrator for '{env}' yet; pass --minari <local dataset id>", path="--env")
+            ds, stats = collect_demos(env, episodes, seed=seed, goal_set=goals, keep_failures=keep_failures)
         out.mkdir(parents=True, exist_ok=True)
         ds.save(out / "demos.npz")
         stats.update({"env": env, "kept": int(len(ds.lengths)), "wall_s": time.time() - t0})
         atomic_write_json(out / "metrics.json", stats)
-        atomic_write_json(out / "config.yaml", {"command": "diffuse demos", "env": env, "episodes": episodes, "seed": seed})
+        atomic_write_json(out / "config.yaml", {"command": "diffuse demos", "env": env, "episodes": episodes, "seed": seed,
+                                                      "goals": goals})
         echo_json(stats) if json_out else typer.echo(f"{stats['kept']} demos -> {out / 'demos.npz'}  {stats}")
 
     @sub.command("train")

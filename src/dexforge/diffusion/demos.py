@@ -1,0 +1,54 @@
+"""Demonstration sources per env: one collector each, looked up lazily by env key.
+
+Every collector has the signature ``collect(n_episodes, *, seed=0, goal_set="full", keep_failures=False)
+-> (TrajectoryDataset, stats: dict)`` and lives in the module that owns its controller, so a new env's
+demonstrator is one entry in :data:`COLLECTORS`.
+``goal_set`` chooses which goals the demonstrations cover: ``"full"`` (the training distribution of the
+``*-full`` / door-90 tasks) or ``"train-half"`` (the half of the goal space a ``*-half`` task trains on; the
+task is then evaluated on the other half).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from dexforge.errors import ConfigError
+
+GOAL_SETS = ("full", "train-half")
+
+COLLECTORS: dict[str, str] = {
+    "door": "dexforge.diffusion.data:collect_door_demos",
+    "hammer": "dexforge.diffusion.scripted_adroit:collect_hammer_demos",
+    "relocate": "dexforge.diffusion.scripted_adroit:collect_relocate_demos",
+    "pen": "dexforge.diffusion.mpc_expert:collect_pen_demos",
+    "block": "dexforge.diffusion.mpc_expert:collect_block_demos",
+}
+"""env key -> ``module:function`` of its demonstration collector."""
+
+
+def collector(env: str):
+    """The collector function for ``env`` (a clear error when the env or its demonstrator is missing)."""
+    if env not in COLLECTORS:
+        raise ConfigError(f"unknown env '{env}'; choose one of: {', '.join(COLLECTORS)}", path="--env")
+    mod_name, fn_name = COLLECTORS[env].split(":")
+    try:
+        fn = getattr(importlib.import_module(mod_name), fn_name)
+    except (ImportError, AttributeError):
+        raise ConfigError(f"no demonstrator for '{env}' in this build; pass --minari <local dataset id>",
+                          path="--env") from None
+    return fn
+
+
+def collect_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str = "full",
+                  keep_failures: bool = False) -> tuple[Any, dict]:
+    """Run ``env``'s demonstrator for ``n_episodes``; returns (TrajectoryDataset, stats)."""
+    if goal_set not in GOAL_SETS:
+        raise ConfigError(f"unknown goal set '{goal_set}'; choose one of: {', '.join(GOAL_SETS)}", path="--goals")
+    if env == "door" and goal_set != "full":
+        raise ConfigError("door demonstrations cover the 90° goal only; use --goals full", path="--goals")
+    fn = collector(env)
+    kw: dict[str, Any] = {"seed": seed, "keep_failures": keep_failures}
+    if env != "door":
+        kw["goal_set"] = goal_set
+    return fn(n_episodes, **kw)
