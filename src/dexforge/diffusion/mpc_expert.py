@@ -1,0 +1,425 @@
+"""Pen and block demonstrators: sampling-based MPC (MPPI) with the simulator itself as the model.
+
+At every env step the planner samples ``K`` perturbed action sequences around its current plan, rolls them
+out from the env's exact physics state with :func:`mujoco.rollout.rollout` (C, optional threads), scores
+them with a dense task cost (orientation error to the goal, a drop / drift penalty, action smoothness),
+moves the plan to the exponentially weighted mean of the samples (MPPI), executes its first action through
+the real env's ``step()`` and shifts the plan by one step as the next warm start. The recorded actions are
+therefore valid env actions in [-1, 1] and the recorded states are exactly what a policy would observe.
+
+Actions are mapped to ``ctrl`` the way each env does it (both are absolute position targets):
+Adroit ``ctrl = act_mean + a * act_rng``; Shadow hand (``relative_control=False``)
+``ctrl = clip(center + a * half_range, ctrlrange)``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from dexforge.errors import ConfigError, DexforgeError
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """Sampling-based MPC (MPPI) settings; defaults per env come from :func:`default_config`."""
+
+    n_samples: int = 32
+    """K: action sequences sampled per iteration (sample 0 is always the unperturbed plan)."""
+    horizon: int = 8
+    """H: planning horizon in env steps."""
+    iterations: int = 1
+    """MPPI updates per executed env step (each samples K new sequences around the updated plan)."""
+    first_iterations: int = 3
+    """MPPI updates before the first action of an episode (the plan starts cold)."""
+    sigma: float = 0.25
+    """Std of the action perturbation, in env action units ([-1, 1] spans the actuator range)."""
+    n_knots: int = 3
+    """Perturbations are drawn at this many knots over the horizon and linearly interpolated (smooth noise)."""
+    temperature: float = 0.1
+    """MPPI temperature relative to the batch's cost spread: w = exp(-(C - min C) / (T (mean C - min C)))."""
+    w_orient: float = 1.0
+    """Weight of the orientation error (pen: 1 - cos of the axis angle; block: rotation angle in rad)."""
+    w_pos: float = 20.0
+    """Weight of the squared object position error (pen: to the goal ball; block: drift from its start)."""
+    w_drop: float = 10.0
+    """Penalty per step while the object is below ``drop_height`` (dropped)."""
+    drop_height: float = 0.075
+    """Object height (m, world z) below which it counts as dropped (pen: the env's own 0.075 bar)."""
+    w_vel: float = 0.0
+    """Weight of the squared object angular velocity (damps spinning past the goal)."""
+    w_smooth: float = 0.05
+    """Weight of the squared change between consecutive actions (includes the last executed action)."""
+    terminal_weight: float = 4.0
+    """Extra multiplier on the final step's orientation and position cost."""
+    lookahead: float = 0.0
+    """Seconds of constant-velocity extrapolation of the object position in the final step's position cost
+    (sees a slide off the hand coming beyond the horizon)."""
+    episode_steps: int = 100
+    """Env steps per recorded episode (pen: D4RL's 100; block: the env's registered 50)."""
+    n_threads: int = 1
+    """Threads for ``mujoco.rollout`` (1 is fastest on 2 shared cores; more helps on an idle machine)."""
+    plan_substeps: int | None = None
+    """Physics steps per env step inside the planner's model copy (the timestep grows to keep an env step's
+    duration); None = the env's own frame skip and timestep. Execution always uses the real env."""
+
+
+def default_config(env: str) -> MPCConfig:
+    """Tuned defaults for ``env`` ("pen" or "block")."""
+    if env == "pen":
+        return MPCConfig()
+    if env == "block":
+        return MPCConfig(n_samples=32, horizon=6, sigma=0.3, w_orient=1.0, w_pos=200.0, drop_height=0.04,
+                         w_drop=10.0, episode_steps=50)
+    raise ConfigError(f"no MPC demonstrator for env '{env}'; choose pen or block", path="--env")
+
+
+# --------------------------------------------------------------------------------------------- rotations
+def _quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """[..., 4] (w, x, y, z) unit quaternions -> [..., 3, 3] rotation matrices."""
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def _axis_rot(axis: int, ang: np.ndarray) -> np.ndarray:
+    """[...] angles -> [..., 3, 3] rotations about the x (0), y (1) or z (2) axis."""
+    c, s = np.cos(ang), np.sin(ang)
+    o, i = np.zeros_like(ang), np.ones_like(ang)
+    if axis == 0:
+        rows = [[i, o, o], [o, c, -s], [o, s, c]]
+    elif axis == 1:
+        rows = [[c, o, s], [o, i, o], [-s, o, c]]
+    else:
+        rows = [[c, -s, o], [s, c, o], [o, o, i]]
+    return np.stack([np.stack(r, -1) for r in rows], -2)
+
+
+# --------------------------------------------------------------------------------------------- simulator
+class SimRollout:
+    """Batched open-loop rollouts of the env's own MjModel from the env's current physics state."""
+
+    def __init__(self, e, env: str, n_threads: int = 1, plan_substeps: int | None = None):
+        import copy
+
+        import mujoco
+
+        self._mj = mujoco
+        self.env = env
+        self.u = e.unwrapped
+        m = self.u.model
+        env_skip = int(self.u.frame_skip if env == "pen" else self.u.n_substeps)
+        self.frame_skip = env_skip
+        self.model = m
+        if plan_substeps is not None and plan_substeps != env_skip:
+            if plan_substeps < 1:
+                raise ConfigError("plan_substeps must be >= 1", path="plan_substeps")
+            self.model = copy.copy(m)  # a coarser-step copy; the env's model (and its goal) stays untouched
+            self.model.opt.timestep = m.opt.timestep * env_skip / plan_substeps
+            self.frame_skip = int(plan_substeps)
+        if env == "block" and getattr(self.u, "relative_control", False):
+            raise DexforgeError("the block MPC demonstrator needs relative_control=False (absolute targets)")
+        lo, hi = m.actuator_ctrlrange[:, 0].copy(), m.actuator_ctrlrange[:, 1].copy()
+        if env == "pen":
+            self.center, self.half = np.asarray(self.u.act_mean, float), np.asarray(self.u.act_rng, float)
+        else:
+            self.center, self.half = (hi + lo) / 2.0, (hi - lo) / 2.0
+        self.lo, self.hi = lo, hi
+        self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self.nstate = mujoco.mj_stateSize(m, self.spec)
+        self.datas = [mujoco.MjData(self.model) for _ in range(max(1, n_threads))]
+        self._q0 = 1  # the full-physics state starts with time (1), then qpos (nq), qvel (nv)
+
+    @property
+    def nq(self) -> int:
+        return int(self.model.nq)
+
+    def to_ctrl(self, actions: np.ndarray) -> np.ndarray:
+        """Env actions [..., A] -> ctrl [..., nu], exactly as the env's step maps them."""
+        a = np.clip(actions, -1.0, 1.0)
+        ctrl = self.center + a * self.half
+        return np.clip(ctrl, self.lo, self.hi)
+
+    def current_action(self) -> np.ndarray:
+        """The env action that reproduces the ctrl currently applied (a 'hold' action), [A]."""
+        a = (np.asarray(self.u.data.ctrl, float) - self.center) / np.maximum(self.half, 1e-9)
+        return np.clip(a, -1.0, 1.0)
+
+    def state(self) -> np.ndarray:
+        """The env's full physics state [nstate]."""
+        s = np.empty(self.nstate)
+        self._mj.mj_getState(self.u.model, self.u.data, s, self.spec)
+        return s
+
+    def rollout(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Roll out env actions [K, H, A] from the current state; returns qpos [K, H, nq], qvel [K, H, nv]
+        at the end of each env step."""
+        from mujoco import rollout
+
+        K, H, _ = actions.shape
+        ctrl = np.repeat(self.to_ctrl(actions), self.frame_skip, axis=1)  # [K, H*fs, nu]
+        s0 = self.state()[None]  # [1, nstate]
+        warm = np.asarray(self.u.data.qacc_warmstart, float)[None]  # [1, nv]
+        st, _ = rollout.rollout(self.model, self.datas, s0, ctrl, initial_warmstart=warm)  # [K, H*fs, nstate]
+        st = st[:, self.frame_skip - 1 :: self.frame_skip]  # [K, H, nstate]
+        nq, nv = self.model.nq, self.model.nv
+        return st[..., self._q0 : self._q0 + nq], st[..., self._q0 + nq : self._q0 + nq + nv]
+
+
+# --------------------------------------------------------------------------------------------- task costs
+class PenCost:
+    """Dense pen re-orientation cost from batched qpos: axis misalignment, distance to the goal ball, drop."""
+
+    def __init__(self, e, cfg: MPCConfig):
+        import mujoco
+
+        u = e.unwrapped
+        m = u.model
+        self.cfg = cfg
+        jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "OBJTx")
+        self.qadr = int(m.jnt_qposadr[jid])  # 6 object joints: 3 slides then hinges about x, y, z
+        self.vadr = int(m.jnt_dofadr[jid])
+        body = u.obj_body_id
+        self.body_pos = m.body_pos[body].copy()  # [3] (parent = world)
+        self.body_rot = _quat_to_mat(m.body_quat[body].copy())  # [3, 3]
+        top, bot = m.site_pos[u.obj_t_site_id], m.site_pos[u.obj_b_site_id]
+        self.local_axis = (top - bot) / np.linalg.norm(top - bot)  # [3], the pen's axis in its body frame
+        self.goal_pos = np.asarray(u.data.site_xpos[u.eps_ball_site_id], float).copy()  # [3]
+        self.refresh_goal(e)
+
+    def refresh_goal(self, e) -> None:
+        """Re-read the target orientation (it lives in ``model.body_quat`` of the target body)."""
+        u = e.unwrapped
+        d = u.data.site_xpos[u.tar_t_site_id] - u.data.site_xpos[u.tar_b_site_id]
+        self.goal_axis = d / np.linalg.norm(d)  # [3]
+
+    def pose(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Batched pen position [..., 3] and unit axis [..., 3] from qpos [..., nq]."""
+        q = qpos[..., self.qadr : self.qadr + 6]
+        pos = self.body_pos + q[..., :3] @ self.body_rot.T
+        rot = self.body_rot @ _axis_rot(0, q[..., 3]) @ _axis_rot(1, q[..., 4]) @ _axis_rot(2, q[..., 5])
+        axis = rot @ self.local_axis  # [..., 3]
+        return pos, axis
+
+    def step_terms(self, qpos: np.ndarray, qvel: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-step cost terms [K, H]: orient (1 - cos), pos and pos_ahead (squared m; the latter
+        extrapolated by ``lookahead`` s), drop (0/1), vel (squared rad/s)."""
+        pos, axis = self.pose(qpos)
+        lin = qvel[..., self.vadr : self.vadr + 3] @ self.body_rot.T  # [K, H, 3] world linear velocity
+        return {
+            "orient": 1.0 - axis @ self.goal_axis,
+            "pos": np.sum((pos - self.goal_pos) ** 2, -1),
+            "pos_ahead": np.sum((pos + self.cfg.lookahead * lin - self.goal_pos) ** 2, -1),
+            "drop": (pos[..., 2] < self.cfg.drop_height).astype(float),
+            "vel": np.sum(qvel[..., self.vadr + 3 : self.vadr + 6] ** 2, -1),
+        }
+
+    def success(self, qpos: np.ndarray) -> np.ndarray:
+        """The env's own goal test on batched qpos: distance < 0.075 m and axis cosine > 0.95."""
+        pos, axis = self.pose(qpos)
+        return (np.linalg.norm(pos - self.goal_pos, axis=-1) < 0.075) & (axis @ self.goal_axis > 0.95)
+
+
+class BlockCost:
+    """Dense block rotate-z cost: the env's rotation distance to the goal, drift from the start, drop."""
+
+    def __init__(self, e, cfg: MPCConfig):
+        import mujoco
+
+        u = e.unwrapped
+        m = u.model
+        self.cfg = cfg
+        jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "object:joint")
+        self.qadr = int(m.jnt_qposadr[jid])
+        self.vadr = int(m.jnt_dofadr[jid])
+        self.home = np.asarray(u.data.qpos[self.qadr : self.qadr + 3], float).copy()  # [3] start position
+        self.refresh_goal(e)
+
+    def refresh_goal(self, e) -> None:
+        """Re-read the goal quaternion from the env."""
+        self.goal_quat = np.asarray(e.unwrapped.goal[3:7], float).copy()  # [4]
+
+    def step_terms(self, qpos: np.ndarray, qvel: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-step cost terms [K, H]: orient (rad, the env's 2 acos(w) of q_obj * conj(q_goal)), pos, pos_ahead,
+        drop, vel (as :meth:`PenCost.step_terms`)."""
+        q = qpos[..., self.qadr : self.qadr + 7]
+        quat = q[..., 3:] / np.linalg.norm(q[..., 3:], axis=-1, keepdims=True)
+        w = np.clip(quat @ self.goal_quat, -1.0, 1.0)
+        lin = qvel[..., self.vadr : self.vadr + 3]  # [K, H, 3] world linear velocity
+        return {
+            "orient": 2.0 * np.arccos(w),
+            "pos": np.sum((q[..., :3] - self.home) ** 2, -1),
+            "pos_ahead": np.sum((q[..., :3] + self.cfg.lookahead * lin - self.home) ** 2, -1),
+            "drop": (q[..., 2] < self.cfg.drop_height).astype(float),
+            "vel": np.sum(qvel[..., self.vadr + 3 : self.vadr + 6] ** 2, -1),
+        }
+
+
+def make_cost(env: str, e, cfg: MPCConfig):
+    """The task cost object for ``env``."""
+    return PenCost(e, cfg) if env == "pen" else BlockCost(e, cfg)
+
+
+def sequence_cost(cost, qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray, prev_action: np.ndarray,
+                  cfg: MPCConfig) -> np.ndarray:
+    """Total cost [K] of rolled-out sequences (qpos [K, H, nq], qvel [K, H, nv], actions [K, H, A])."""
+    t = cost.step_terms(qpos, qvel)
+    per = cfg.w_orient * t["orient"] + cfg.w_pos * t["pos"]  # [K, H]
+    final = cfg.w_orient * t["orient"][:, -1] + cfg.w_pos * t["pos_ahead"][:, -1]  # [K]
+    total = per[:, :-1].sum(-1) + cfg.terminal_weight * final
+    total += cfg.w_drop * t["drop"].sum(-1) + cfg.w_vel * t["vel"].sum(-1)
+    da = np.diff(np.concatenate([np.broadcast_to(prev_action, actions[:, :1].shape), actions], 1), axis=1)
+    total += cfg.w_smooth * np.sum(da**2, axis=(1, 2))
+    return total
+
+
+# --------------------------------------------------------------------------------------------- MPPI
+class MPPI:
+    """Receding-horizon MPPI over env actions with the simulator as the model."""
+
+    def __init__(self, e, env: str, cfg: MPCConfig, rng: np.random.Generator):
+        self.e, self.env, self.cfg, self.rng = e, env, cfg, rng
+        self.sim = SimRollout(e, env, cfg.n_threads, cfg.plan_substeps)
+        self.cost = make_cost(env, e, cfg)
+        self.A = int(e.action_space.shape[0])
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new episode: re-read the goal, plan = hold the current controls."""
+        self.cost.refresh_goal(self.e)
+        self.prev = self.sim.current_action()  # [A]
+        self.plan = np.tile(self.prev, (self.cfg.horizon, 1))  # [H, A]
+        self._started = False
+        self.last_costs: np.ndarray | None = None
+
+    def _noise(self) -> np.ndarray:
+        """Smooth perturbations [K, H, A] (sample 0 is zero)."""
+        c = self.cfg
+        n = max(2, min(c.n_knots, c.horizon))
+        knots = self.rng.standard_normal((c.n_samples, n, self.A)) * c.sigma  # [K, n, A]
+        x = np.linspace(0.0, n - 1.0, c.horizon)
+        i0 = np.minimum(np.floor(x).astype(int), n - 2)
+        f = (x - i0)[None, :, None]
+        eps = knots[:, i0] * (1 - f) + knots[:, i0 + 1] * f  # [K, H, A]
+        eps[0] = 0.0
+        return eps
+
+    def improve(self) -> float:
+        """One MPPI update of the plan; returns the lowest sampled cost."""
+        c = self.cfg
+        samples = np.clip(self.plan[None] + self._noise(), -1.0, 1.0)  # [K, H, A]
+        qpos, qvel = self.sim.rollout(samples)
+        costs = sequence_cost(self.cost, qpos, qvel, samples, self.prev, c)  # [K]
+        lo = costs.min()
+        spread = max(float(costs.mean() - lo), 1e-9)
+        w = np.exp(-(costs - lo) / (c.temperature * spread))
+        w /= w.sum()
+        self.plan = np.einsum("k,kha->ha", w, samples)
+        self.last_costs = costs
+        return float(lo)
+
+    def act(self) -> np.ndarray:
+        """Plan, return the first action [A] and shift the plan (warm start for the next step)."""
+        n = self.cfg.iterations if self._started else max(self.cfg.iterations, self.cfg.first_iterations)
+        for _ in range(n):
+            self.improve()
+        self._started = True
+        a = self.plan[0].copy()
+        self.plan = np.concatenate([self.plan[1:], self.plan[-1:]], 0)
+        self.prev = a
+        return a.astype(np.float32)
+
+
+def _observe(e):
+    """The env's observation for its current state (after a goal change)."""
+    u = e.unwrapped
+    return u._get_obs()
+
+
+# --------------------------------------------------------------------------------------------- episodes
+def run_episode(env: str, e, cfg: MPCConfig, seed: int, goal_set: str = "full") -> dict:
+    """One MPC episode through the env's own ``step()``; returns states [T+1, S], actions [T, A] and stats."""
+    from dexforge.diffusion.envs import obs_to_state, set_goal
+
+    rng = np.random.default_rng(seed)
+    e.reset(seed=seed)
+    goal = set_goal(env, e, goal_set, rng)
+    obs = _observe(e)
+    mpc = MPPI(e, env, cfg, rng)
+    states, actions, flags = [obs_to_state(env, obs)], [], []
+    t0 = time.perf_counter()
+    info: dict = {}
+    for _ in range(cfg.episode_steps):
+        a = mpc.act()
+        obs, _, term, trunc, info = e.step(a)
+        actions.append(a)
+        states.append(obs_to_state(env, obs))
+        flags.append(bool(info.get("success", info.get("is_success", False))))
+        if term:
+            break
+    return {"states": np.stack(states), "actions": np.stack(actions), "success": flags[-1],
+            "success_any": any(flags), "success_steps": int(sum(flags)), "seconds": time.perf_counter() - t0,
+            "goal": goal}
+
+
+def collect_mpc_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str = "full",
+                      keep_failures: bool = False, config: MPCConfig | None = None):
+    """Run the MPC demonstrator for ``n_episodes``; returns (TrajectoryDataset, stats).
+
+    Success is the env's own flag (pen ``success``, block ``is_success``) at the final step."""
+    from dexforge.diffusion.data import _pad
+    from dexforge.diffusion.envs import GOAL_SETS, make_env
+
+    if goal_set not in GOAL_SETS:
+        raise ConfigError(f"unknown goal set '{goal_set}'; choose one of: {', '.join(GOAL_SETS)}", path="--goals")
+    if n_episodes < 1:
+        raise ConfigError("n_episodes must be >= 1", path="--episodes")
+    cfg = config or default_config(env)
+    e = make_env(env, max_episode_steps=cfg.episode_steps)
+    S, A, L, ok, eps = [], [], [], [], []
+    try:
+        for ep in range(n_episodes):
+            r = run_episode(env, e, cfg, seed=seed * 100_000 + ep, goal_set=goal_set)
+            eps.append(r)
+            if r["success"] or keep_failures:
+                S.append(r["states"])
+                A.append(r["actions"])
+                L.append(len(r["actions"]))
+                ok.append(r["success"])
+    finally:
+        e.close()
+    stats = {
+        "attempts": len(eps), "kept": len(S), "goal_set": goal_set, "demonstrator": "mppi",
+        "success_rate": float(np.mean([r["success"] for r in eps])),
+        "success_any_rate": float(np.mean([r["success_any"] for r in eps])),
+        "seconds_per_episode": float(np.mean([r["seconds"] for r in eps])),
+        "episode_steps": cfg.episode_steps, "config": cfg.__dict__.copy(),
+        "goals": [np.asarray(r["goal"]).tolist() for r in eps], "episode_success": [bool(r["success"]) for r in eps],
+    }
+    if not S:
+        raise DexforgeError(f"the {env} MPC demonstrator produced no successful episode in {len(eps)} tries; "
+                            "rerun with more --episodes or --keep-failures")
+    return _pad(S, A, L, ok, env=env, source="mppi"), stats
+
+
+def collect_pen_demos(n_episodes: int, *, seed: int = 0, goal_set: str = "full", keep_failures: bool = False,
+                      config: MPCConfig | None = None):
+    """MPPI pen re-orientation demos (AdroitHandPen-v1); returns (TrajectoryDataset, stats)."""
+    return collect_mpc_demos("pen", n_episodes, seed=seed, goal_set=goal_set, keep_failures=keep_failures,
+                             config=config)
+
+
+def collect_block_demos(n_episodes: int, *, seed: int = 0, goal_set: str = "full", keep_failures: bool = False,
+                        config: MPCConfig | None = None):
+    """MPPI block rotate-z demos (HandManipulateBlockRotateZ-v1); returns (TrajectoryDataset, stats)."""
+    return collect_mpc_demos("block", n_episodes, seed=seed, goal_set=goal_set, keep_failures=keep_failures,
+                             config=config)
+
+
+__all__ = ["MPCConfig", "MPPI", "SimRollout", "PenCost", "BlockCost", "default_config", "sequence_cost",
+           "run_episode", "collect_mpc_demos", "collect_pen_demos", "collect_block_demos"]
