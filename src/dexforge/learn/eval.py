@@ -36,6 +36,15 @@ class StageRollout:
         return float(self.success.mean()) if len(self.success) else 0.0
 
 
+def zero_policy(action_dim: int) -> Callable[[np.ndarray], np.ndarray]:
+    """A policy returning action 0 [N, A] for every observation: with a primitive prior, the prior alone."""
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        return np.zeros((len(obs), action_dim))
+
+    return act
+
+
 def _batches(m: int, n: int):
     for s in range(0, m, n):
         rows = np.arange(s, min(s + n, m))
@@ -49,9 +58,14 @@ def _base_obs(sim) -> np.ndarray:
 
 
 def rollout_stage(stage: StageEnv, pool: np.ndarray, *, policy: Callable[[np.ndarray], np.ndarray] | None = None,
-                  plan_target: dict | list | None = None, record: bool = False) -> StageRollout:
+                  plan_target: dict | list | None = None, record: bool = False,
+                  plan_library: dict[str, Any] | None = None) -> StageRollout:
     """Run the stage once from every row of ``pool`` [M, S] with ``policy`` (RL) or ``plan_target`` (MP: a
-    stage target dict or a list of :class:`~dexforge.recipes.priors.PlanSegment`)."""
+    stage target dict or a list of :class:`~dexforge.recipes.priors.PlanSegment`).
+
+    ``plan_library``: per segment name a :class:`~dexforge.learn.plan_reuse.PlanLibrary` (created on first
+    use, kept by the caller across calls) so randomized worlds reuse shifted plans; None plans every distinct
+    start state from scratch."""
     sim, n = stage.sim, stage.num_envs
     m = len(pool)
     stage.start_states = np.asarray(pool, dtype=np.float64)
@@ -71,7 +85,7 @@ def rollout_stage(stage: StageEnv, pool: np.ndarray, *, policy: Callable[[np.nda
         if plan_target is not None:
             grip = _start_targets(stage, padded)
             ok, nsteps, fails = _run_plans(stage, plan_target, record, (rec_obs, rec_tgt, rec_rew, rec_st), k,
-                                           grip=grip)
+                                           grip=grip, library=plan_library)
             failures += fails
             s, f = stage.evaluate()
             succ = s & ok
@@ -147,19 +161,24 @@ def _start_targets(stage: StageEnv, rows: np.ndarray) -> np.ndarray | None:
 
 
 def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps: int = 10,
-               grip: np.ndarray | None = None):
-    """Plan each segment per world (one plan per distinct state) and execute them together, segment after
-    segment; a world whose plan fails stops there. ``grip`` [N, J]: the start states' own joint targets
-    (segments with ``squeeze`` tighten these). Returns (ok [N], control steps, failure records)."""
+               grip: np.ndarray | None = None, library: dict[str, Any] | None = None):
+    """Plan each segment per world (one plan per distinct state; with ``library``, shifted stored plans
+    where they fit) and execute them together, segment after segment; a world whose plan fails stops there.
+    ``grip`` [N, J]: the start states' own joint targets (segments with ``squeeze`` tighten these). Returns
+    (ok [N], control steps, failure records)."""
     from dexforge.control.motion_planning import PlannerConfig, PlanningError, describe_target, plan_to_pose
+    from dexforge.learn.plan_reuse import PlanLibrary
 
     sim, n = stage.sim, stage.num_envs
     ok, failures, total = np.ones(n, dtype=bool), [], 0
     obs_b, tgt_b, rew_b, st_b = bufs
-    for seg in _segments(target):
+    for si, seg in enumerate(_segments(target)):
         if getattr(seg, "cartesian", False):
             total += _run_cartesian(stage, seg, ok, record, bufs, k)
             continue
+        lib = None
+        if library is not None:
+            lib = library.setdefault(f"{si}:{seg.name}", PlanLibrary())
         cache: dict[bytes, Any] = {}
         plans: dict[int, Any] = {}
         qpos = sim.robot_qpos
@@ -171,8 +190,9 @@ def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps
                     pos, quat = seg.goal(sim, int(w))
                     speed = getattr(seg, "max_joint_speed", None)
                     pcfg = PlannerConfig() if speed is None else PlannerConfig(max_joint_speed=float(speed))
-                    cache[key] = plan_to_pose(sim.scene, sim.world_data(int(w)), pos, quat,
-                                              ignore_objects=seg.ignore_objects, target_desc=desc, config=pcfg)
+                    plan_fn = plan_to_pose if lib is None else lib.plan
+                    cache[key] = plan_fn(sim.scene, sim.world_data(int(w)), pos, quat,
+                                         ignore_objects=seg.ignore_objects, target_desc=desc, config=pcfg)
                 except PlanningError as exc:
                     cache[key] = {"success": False, "segment": seg.name, "reason": exc.reason, "message": str(exc)}
             rec = cache[key]

@@ -41,6 +41,10 @@ STAGE_STEPS = 200
 """Control steps per subtask (GenDexHand: 200 at 20 Hz)."""
 TASK_STEPS = 400
 """Control steps of the whole task without decomposition (GenDexHand: 400)."""
+EVAL_RESET_OFFSET = 500_000
+"""Reset-seed offset of evaluation episodes (the training start pool uses offset 0: held-out worlds)."""
+COLLECT_RESET_OFFSET = 1_000_000
+"""Reset-seed offset of collection episodes (each batch continues from the episodes tried so far)."""
 
 
 class PolicyError(DexforgeError):
@@ -79,6 +83,9 @@ class TrainOptions:
     ee_control: bool = False
     """Without a prior: RL stages that move the arm act in palm-space deltas (``ee_delta``, IK per step)
     instead of joint deltas; hand-only stages always use joint deltas."""
+    plan_reuse: bool = True
+    """Motion-planning stages shift a stored plan onto a randomized world whose start and goal are close
+    (:mod:`dexforge.learn.plan_reuse`, collision-checked) instead of planning every world from scratch."""
 
 
 @dataclass
@@ -181,6 +188,8 @@ class TaskRunner:
         self._client = client
         self.init_state = self.sim.get_state()[:1].copy()  # [1, S] (scene reset; randomised per world on reset)
         self.init_q = self.sim.robot_qpos_target[0].copy()  # [J] initial joint targets (open hand)
+        self.plan_libraries: dict[int, dict[str, Any]] = {}
+        """Per MP stage: its segments' :class:`~dexforge.learn.plan_reuse.PlanLibrary` (kept across calls)."""
 
     @property
     def client(self):
@@ -219,6 +228,17 @@ class TaskRunner:
         from dexforge.recipes.priors import plan_segments
 
         return plan_segments(self.stages[k])
+
+    def plan_library(self, k: int) -> dict[str, Any] | None:
+        """The plan libraries of MP stage ``k`` (None with ``plan_reuse`` off)."""
+        if not self.opts.plan_reuse:
+            return None
+        return self.plan_libraries.setdefault(k, {})
+
+    def plan_stats(self) -> dict[str, dict[str, float]]:
+        """Per MP stage segment: fresh plans, reused (shifted) plans, rejected shifts, seconds."""
+        return {f"{self.stages[k].name}/{seg}": lib.stats() for k, libs in self.plan_libraries.items()
+                for seg, lib in libs.items()}
 
     def start_pool(self, k: int) -> np.ndarray | None:
         """Start states of stage k: None (scene reset) for the first, else stage k-1's successful end states."""
@@ -301,7 +321,7 @@ class TaskRunner:
             if rs.method == "RL":
                 ro = rollout_stage(env, pool_in, policy=StagePolicy(sdir))
             else:
-                ro = rollout_stage(env, pool_in, plan_target=self.plan_for(k))
+                ro = rollout_stage(env, pool_in, plan_target=self.plan_for(k), plan_library=self.plan_library(k))
                 row["plan_failures"] = ro.plan_failures[:3]
             ends = ro.end_states[ro.success]
             sdir.mkdir(parents=True, exist_ok=True)
@@ -321,12 +341,17 @@ class TaskRunner:
         return metrics
 
     # ------------------------------------------------------------------------------------------- eval
-    def chain(self, episodes: int, *, record: bool = False) -> dict[str, Any]:
-        """Run the whole chain from ``episodes`` scene resets; per-stage and task success."""
-        from dexforge.learn.eval import rollout_stage
+    def chain(self, episodes: int, *, record: bool = False, zero_residual: bool = False,
+              reset_offset: int = 0) -> dict[str, Any]:
+        """Run the whole chain from ``episodes`` scene resets; per-stage and task success.
+
+        ``zero_residual``: RL stages act with action 0 (with the default prior: the primitive alone) instead of
+        their trained policy. ``reset_offset``: first reset seed offset (distinct worlds per collection batch).
+        """
+        from dexforge.learn.eval import rollout_stage, zero_policy
         from dexforge.learn.train import StagePolicy
 
-        pool = self._reset_pool(episodes)
+        pool = self._reset_pool(episodes, offset=reset_offset)
         alive = np.arange(episodes)  # episode id of each pool row
         per_stage, env_steps = [], 0
         trajs: dict[int, list[dict[str, np.ndarray]]] = {i: [] for i in range(episodes)}
@@ -336,11 +361,16 @@ class TaskRunner:
                 continue
             env = self.stage_env(k, pool)
             if rs.method == "RL":
-                if not (self.stage_dir(k) / "model.zip").is_file():
+                if zero_residual:
+                    pol = zero_policy(env.action_dim)
+                elif not (self.stage_dir(k) / "model.zip").is_file():
                     raise PolicyError(f"stage {k} ({rs.name}) has no trained model; run `dexforge train` first")
-                ro = rollout_stage(env, pool, policy=StagePolicy(self.stage_dir(k)), record=record)
+                else:
+                    pol = StagePolicy(self.stage_dir(k))
+                ro = rollout_stage(env, pool, policy=pol, record=record)
             else:
-                ro = rollout_stage(env, pool, plan_target=self.plan_for(k), record=record)
+                ro = rollout_stage(env, pool, plan_target=self.plan_for(k), record=record,
+                                   plan_library=self.plan_library(k))
             env_steps += ro.env_steps
             per_stage.append({"stage": rs.name, "method": rs.method, "entered": int(len(pool)),
                               "succeeded": int(ro.success.sum()), "success_rate": round(ro.success_rate, 4)})
@@ -354,38 +384,56 @@ class TaskRunner:
             out["_trajs"] = {int(e): trajs[int(e)] for e in alive}
         return out
 
-    def _reset_pool(self, m: int) -> np.ndarray:
-        """``m`` scene-reset states (randomization applied per world)."""
+    def _reset_pool(self, m: int, offset: int = 0) -> np.ndarray:
+        """``m`` scene-reset states (randomization applied per world; ``offset`` shifts the reset seeds)."""
         n = self.sim.num_envs
         out = []
         for s in range(0, m, n):
-            self.sim.reset(seed=self.opts.seed + 1000 + s)
+            self.sim.reset(seed=self.opts.seed + 1000 + offset + s)
             out.append(self.sim.get_state())
         return np.concatenate(out)[:m]
 
     def evaluate(self, episodes: int = 64) -> dict[str, Any]:
-        res = self.chain(episodes)
+        """The chain from ``episodes`` held-out resets (reset seeds apart from the training pool's)."""
+        res = self.chain(episodes, reset_offset=EVAL_RESET_OFFSET)
         self._update_metrics(eval=res)
         return res
 
-    def collect(self, n_success: int, dataset_id: str, *, max_episodes: int | None = None) -> dict[str, Any]:
-        """Chain rollouts until ``n_success`` successful whole-task episodes; export them as a Minari dataset."""
+    def collect(self, n_success: int, dataset_id: str, *, max_episodes: int | None = None,
+                batch: int | None = None, progress: bool = False) -> dict[str, Any]:
+        """Chain rollouts until ``n_success`` successful whole-task episodes; export them as a Minari dataset.
+
+        ``batch``: episodes per chain call (default: the sim's worlds); every call starts from fresh resets.
+        """
         import gymnasium as gym
 
         from dexforge.learn.datasets import EpisodeRecord, export_minari
 
+        t0 = time.perf_counter()
         episodes: list[EpisodeRecord] = []
         env_steps, tried = 0, 0
         limit = max_episodes or max(4 * n_success, self.sim.num_envs)
-        batch = max(self.sim.num_envs, 1)
+        batch = max(int(batch or self.sim.num_envs), 1)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=n_success, desc="collect", unit="ep")
         while len(episodes) < n_success and tried < limit:
-            res = self.chain(batch, record=True)
+            res = self.chain(min(batch, limit - tried), record=True, reset_offset=COLLECT_RESET_OFFSET + tried)
             env_steps += res["env_steps"]
-            tried += batch
+            tried += res["episodes"]
+            before = len(episodes)
             for parts in res["_trajs"].values():
                 episodes.append(_join(parts, len(episodes)))
                 if len(episodes) >= n_success:
                     break
+            if bar is not None:
+                bar.update(len(episodes) - before)
+                bar.set_postfix(tried=tried, env_steps=env_steps)
+        if bar is not None:
+            bar.close()
+        t_roll = time.perf_counter() - t0
         if not episodes:
             raise PolicyError(f"no successful episode in {tried} chained rollouts; train longer before collecting")
         d_obs = episodes[0].observations.shape[1]
@@ -399,7 +447,9 @@ class TaskRunner:
             extra_metadata={"mode": self.opts.mode, "action": "joint position targets [J]", "episodes_tried": tried},
         )
         out = {"dataset_id": dataset_id, "episodes": len(episodes), "complete": len(episodes) >= n_success,
-               "env_steps": int(env_steps), "episodes_tried": int(tried), "total_episodes": int(ds.total_episodes)}
+               "env_steps": int(env_steps), "episodes_tried": int(tried), "total_episodes": int(ds.total_episodes),
+               "rollout_seconds": round(t_roll, 1), "seconds": round(time.perf_counter() - t0, 1),
+               "plans": self.plan_stats()}
         self._update_metrics(collect=out)
         return out
 
