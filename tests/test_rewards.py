@@ -172,3 +172,78 @@ def test_stage_facts_parse_the_hold_time():
                                "success": "at least three fingertips touch the apple and it does not slip for 0.5 s"}])
     f = describe_stage(cfg.stages[0], cfg)
     assert (f.action, f.min_contacts, f.hold_s) == ("grasp", 3, 0.5)
+
+
+class _FakeEnv(EnvView):
+    """The API the success code reads, over hand-set tensors for 4 worlds (apple carried to a bowl)."""
+
+    def __init__(self):
+        import torch
+
+        super().__init__(None)
+        self.t = 0
+        self.pos = {"apple": torch.zeros(4, 3, dtype=torch.float64), "bowl": torch.zeros(4, 3, dtype=torch.float64)}
+        self.start = torch.zeros(4, 3, dtype=torch.float64)
+        self.cf, self.v = torch.zeros(4, 6, dtype=torch.float64), torch.zeros(4, 3, dtype=torch.float64)
+        self.tips = torch.zeros(4, 5, 3, dtype=torch.float64)
+
+    episode_step = property(lambda self: np.full(4, self.t))
+    dt = 0.05
+    fingertip_pos = property(lambda self: self.tips)  # [4, 5, 3]
+    palm_pos = property(lambda self: self.tips[:, 0])
+    contact_forces = lambda self, o: self.cf  # noqa: E731
+    object_linvel = lambda self, o: self.v  # noqa: E731
+    object_pos = lambda self, o: self.pos[o]  # noqa: E731
+    start_object_pos = lambda self, o: self.start  # noqa: E731
+    penetration = lambda self, name=None: __import__("torch").zeros(4, dtype=__import__("torch").float64)  # noqa: E731
+
+    def run(self, src: str, steps: int = 1) -> list[tuple[list[bool], list[bool]]]:
+        ns: dict = {}
+        exec(compile(src, "evaluate.py", "exec"), ns)  # noqa: S102 - our own template
+        out = []
+        for t in range(steps):
+            self.t = t
+            self.refresh()
+            r = ns["evaluate"](self)
+            s, f = r["success"].tolist(), r["fail"].tolist()
+            assert not any(a and b for a, b in zip(s, f, strict=True))  # exclusive
+            out.append((s, f))
+        return out
+
+
+def test_move_success_needs_the_object_held_above_the_destination_at_the_target_height():
+    from dexforge.rewards.templates import render_success
+
+    f = StageFacts(action="move", object="apple", dest="bowl", object_size=[0.08] * 3, dest_size=[0.16, 0.16, 0.06],
+                   target_height=0.18)
+    env = _FakeEnv()
+    env.pos["bowl"][:, :2] = 0.3
+    env.pos["apple"][:] = env.pos["bowl"] + np.array([0.01, 0.0, 0.18])  # every world right over the bowl
+    env.pos["apple"][2, 2] = 0.075  # world 2: low, inside the bowl's rim height
+    env.pos["apple"][3, 2] = 0.30  # world 3: far above the target height
+    env.tips[:] = env.pos["apple"][:, None] + 0.04
+    env.cf[:, :4] = 5.0  # thumb + 3 fingers
+    env.cf[1] = 0.0  # world 1: flung over the bowl, nobody holds it
+    (s, fl), = env.run(render_success(f))
+    assert s == [True, False, False, False] and fl == [False] * 4
+    # the old horizontal-only check would pass all four
+    env.pos["apple"][0, 0] += 0.05  # 6 cm off horizontally: not over the bowl
+    assert env.run(render_success(f))[0][0][0] is False
+
+
+def test_release_success_needs_no_contact_and_the_object_resting_in_the_destination():
+    from dexforge.rewards.templates import REST_STEPS, render_success
+
+    f = StageFacts(action="release", object="apple", dest="bowl", object_size=[0.08] * 3, dest_size=[0.16, 0.16, 0.06])
+    env = _FakeEnv()
+    env.pos["bowl"][:, :2] = 0.3
+    env.pos["apple"][:] = env.pos["bowl"] + np.array([0.01, 0.0, 0.01])  # resting in the bowl
+    env.pos["apple"][1, 0] += 0.12  # world 1: flung past the bowl, resting on the table
+    env.v[2, 2] = -0.4  # world 2: still falling through the bowl
+    env.cf[3, 5] = 2.0  # world 3: the palm still touches it (fingertips away)
+    env.tips[:] = env.pos["apple"][:, None] + np.array([0.0, 0.0, 0.15])  # the hand is open, above
+    hist = env.run(render_success(f), steps=REST_STEPS + 2)
+    first = next(t for t, (s, _) in enumerate(hist) if s[0])
+    assert first == REST_STEPS - 1  # resting for REST_STEPS control steps, not at the first still instant
+    assert not any(s[1] or s[2] or s[3] for s, _ in hist)
+    assert not any(any(fl) for _, fl in hist)

@@ -58,6 +58,11 @@ class StageFacts:
     """grasp: seconds the grip must hold without the object slipping ("does not slip for 0.5 s")."""
     object_size: list[float] | None = None
     """Extents of the object (m) when known."""
+    dest_size: list[float] | None = None
+    """Extents of the destination object (m) when known (its height is the rim the object must clear)."""
+    target_height: float | None = None
+    """move: height (m) of the carry point above the destination's origin (the stage target's anchor on the
+    destination plus its ``offset`` z), when the target is the destination; None: unknown."""
     has_target: bool = False
     """The stage has a target palm pose (approach/move)."""
     actions: list[dict[str, Any]] = field(default_factory=list)
@@ -145,14 +150,24 @@ def describe_stage(stage, scene, *, sim=None) -> StageFacts:
             f.joint = j
             f.joint_range = [float(v) for v in sim.joint_limits(obj, j)]
     if obj is not None:
-        try:
-            from dexforge.assets.objects import OBJECTS
-
-            oc = scene.object(obj)
-            asset = OBJECTS.get(oc.asset) if oc.asset in OBJECTS else None
-            size = asset.info.size if asset is not None else None
-            if size is not None:
-                f.object_size = [float(s) * float(oc.scale) for s in size]
-        except Exception:  # noqa: BLE001 - size is optional
-            pass
+        f.object_size = _size(scene, obj)
+    if dest is not None:
+        f.dest_size = _size(scene, dest)
+        if act == "move" and tgt.get("object") == dest and f.dest_size is not None and "pos" not in tgt:
+            off = tgt.get("offset") or [0.0, 0.0, 0.0]
+            base = {"top": 1.0, "center": 0.5, "origin": 0.0}.get(str(tgt.get("anchor", "center")), 0.5)
+            f.target_height = float(base * f.dest_size[2] + float(off[2]))
     return f
+
+
+def _size(scene, name: str) -> list[float] | None:
+    """Extents (m) of object ``name`` from its asset's info and the instance's scale, when known."""
+    try:
+        from dexforge.assets.objects import OBJECTS
+
+        oc = scene.object(name)
+        asset = OBJECTS.get(oc.asset) if oc.asset in OBJECTS else None
+        size = asset.info.size if asset is not None else None
+        return None if size is None else [float(s) * float(oc.scale) for s in size]
+    except Exception:  # noqa: BLE001 - size is optional
+        return None

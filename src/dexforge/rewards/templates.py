@@ -15,6 +15,15 @@ CONTACT_N = 0.05
 """Contact force (N) above which a finger group counts as touching."""
 SLIP_SPEED = 0.03
 """Object speed (m/s) under which a gripped object counts as not slipping (grasp success)."""
+REST_SPEED = 0.05
+"""Object speed (m/s) under which a released object counts as resting (release success)."""
+REST_STEPS = 3
+"""Consecutive control steps a released object must rest (not the top of a bounce)."""
+RIM_CLEARANCE = 0.02
+"""Metres a carried object's origin (its bottom) must be above the destination's top to be "above" it; a
+released object resting in/on the destination is below that top + this clearance."""
+CARRY_HEIGHT_TOL = 0.05
+"""Metres a carried object may be off the stage target's height (move success, when the target is known)."""
 
 
 def _anchor(f: StageFacts) -> str:
@@ -171,14 +180,21 @@ def _success(i: int, f: StageFacts) -> str:
             "    dxy = torch.linalg.norm(obj[:, :2] - goal[:, :2], dim=-1)\n"
             f"    ok = dxy < {tol}\n"
             + (f"    ok = ok & (torch.linalg.norm(env.object_linvel({o}), dim=-1) < 0.2)\n" if a == "place" else "")
+            + (_held_above(f) if a == "move" else "")
             + (f"    bad = bad | (obj[:, 2] < env.start_object_pos({o})[:, 2] - 0.1)\n")
         )
     elif a == "release":
+        # no hand contact at all (palm included), fingers away, and the object resting (for REST_STEPS) in/on
+        # the destination: an object flung past it, or still falling, is not released into it
         body = (
-            "    ok = (n_touch == 0) & (tip_d > 0.05)\n"
-            + (f"    dxy = torch.linalg.norm(env.object_pos({o})[:, :2] - env.object_pos({f.dest!r})[:, :2], dim=-1)\n"
-               f"    ok = ok & (dxy < {max(f.distance, 0.06)})\n" if f.dest is not None else "")
-            +
+            "    free = (cf <= " + str(CONTACT_N) + ").all(-1) & (tip_d > 0.05)\n"
+            f"    rest = torch.linalg.norm(env.object_linvel({o}), dim=-1) < {REST_SPEED}\n"
+            + (f"    dest = env.object_pos({f.dest!r})\n"
+               f"    dxy = torch.linalg.norm(env.object_pos({o})[:, :2] - dest[:, :2], dim=-1)\n"
+               f"    rest = rest & (dxy < {max(f.distance, 0.06)})"
+               f" & (env.object_pos({o})[:, 2] - dest[:, 2] < {_dest_top(f) + RIM_CLEARANCE:.4f})\n"
+               if f.dest is not None else "")
+            + f"    ok = env.streak('released', free & rest) >= {REST_STEPS}\n"
             f"    bad = bad | (env.object_pos({o})[:, 2] < env.start_object_pos({o})[:, 2] - 0.1)\n"
         )
     elif a in ("open", "close"):
@@ -195,6 +211,25 @@ def _success(i: int, f: StageFacts) -> str:
     else:  # press
         body = f"    ok = env.activated({o})\n"
     return head + bad + body + "    return ok & ~bad, bad\n"
+
+
+def _dest_top(f: StageFacts) -> float:
+    """Height (m) of the destination's top above its origin (0 when unknown)."""
+    return float(f.dest_size[2]) if f.dest_size else 0.0
+
+
+def _held_above(f: StageFacts) -> str:
+    """Success lines of ``move``: the object is held (thumb or >= 2 finger groups touching, fingertips near)
+    and above the destination (its origin over the destination's top + RIM_CLEARANCE, or over its own start
+    height without a destination), at the stage target's height when that is known: "held above the bowl"."""
+    o = repr(f.object)
+    base = f"env.object_pos({f.dest!r})[:, 2]" if f.dest is not None else f"env.start_object_pos({o})[:, 2]"
+    top = _dest_top(f) if f.dest is not None else 0.0
+    out = (f"    rise = obj[:, 2] - {base}\n"
+           f"    ok = ok & (rise > {top + RIM_CLEARANCE:.4f}) & (n_touch >= 2) & (tip_d < 0.1)\n")
+    if f.dest is not None and f.target_height is not None:
+        out += f"    ok = ok & (torch.abs(rise - {f.target_height:.4f}) < {max(CARRY_HEIGHT_TOL, f.distance):.4f})\n"
+    return out
 
 
 def _obs_lines(f: StageFacts) -> str:

@@ -21,13 +21,14 @@ from pathlib import Path
 
 import yaml
 
-from dexforge.scene.config import SceneConfig
+from dexforge.scene.config import RandomizationConfig, SceneConfig
 from dexforge.tasks.configure import configure_scene, robot_context
 from dexforge.tasks.decompose import decompose
 from dexforge.tasks.errors import TaskGenError
 from dexforge.tasks.library import library_context
 from dexforge.tasks.proposal import Proposal
 from dexforge.tasks.propose import propose_from_instruction, propose_task
+from dexforge.tasks.randomization import apply_default, default_randomization
 from dexforge.tasks.refine import MAX_REFINE, refine_scene
 from dexforge.utils.io import append_jsonl, atomic_write_json, atomic_write_text
 
@@ -55,6 +56,10 @@ class GenerateOptions:
     """Independent proposals drawn per task; the most novel one (vs. the batch) is kept."""
     novelty_encoder: bool = True
     """Measure novelty with all-MiniLM-L6-v2 when the ``text`` extra is installed (else word overlap)."""
+    randomization: RandomizationConfig | None = field(default_factory=default_randomization)
+    """Domain randomization written into each generated task whose configured scene has none
+    (:func:`~dexforge.tasks.randomization.default_randomization`: free objects +-1.5 cm / +-0.15 rad yaw,
+    robot joints +-0.015 rad); ``None`` keeps the configured scene's (all zero: identical worlds)."""
 
 
 @dataclass
@@ -139,7 +144,7 @@ def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dic
                           renders_dir=task_dir / "renders" if opts.render else None, max_rounds=opts.max_refine)
     atomic_write_json(task_dir / "refine.json", result.to_dict())
     stages = decompose(client, proposal, result.config, objects=objects, robot=robot)
-    final = result.config.model_copy(update={"stages": stages})
+    final = apply_default(result.config.model_copy(update={"stages": stages}), opts.randomization)
     write_task(task_dir, final)
     out = TaskOutcome(index=index, task_dir=task_dir.name, task_name=proposal.task_name,
                       passed_before=result.passed_before, passed_after=result.passed_after,
@@ -184,7 +189,8 @@ def generate_tasks(opts: GenerateOptions, *, client=None, on_task=None) -> RunSu
     out.mkdir(parents=True, exist_ok=True)
     cfg_doc = {"command": "generate", "num": opts.num, "instruction": opts.instruction, "seed": opts.seed,
                "llm": opts.llm or "heuristic", "max_refine": opts.max_refine, "robot": opts.robot,
-               "render": opts.render}
+               "render": opts.render,
+               "randomization": None if opts.randomization is None else opts.randomization.model_dump(mode="json")}
     atomic_write_text(out / "config.yaml", yaml.safe_dump(cfg_doc, sort_keys=False))
     client = client or get_client(opts.llm)
     library = library_context()
