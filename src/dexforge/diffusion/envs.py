@@ -261,6 +261,14 @@ def goal_quantity(env: str, states):
     return states[..., idx]
 
 
+def goal_difference(env: str, target, q):
+    """``target − q`` of goal quantities [..., K] (numpy), wrapped to (-π, π] for yaw goals (block)."""
+    diff = np.asarray(target, dtype=np.float64) - np.asarray(q, dtype=np.float64)
+    if LAYOUTS[env].goal_kind == "yaw":
+        diff = np.arctan2(np.sin(diff), np.cos(diff))
+    return diff
+
+
 def planner_goal(env: str, goal: np.ndarray) -> np.ndarray:
     """The target of :func:`goal_quantity` [K] for an env goal vector from :func:`set_goal` (relocate's
     quantity is ball − target, so its target is 0; the others are the goal vector itself)."""

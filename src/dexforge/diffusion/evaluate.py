@@ -7,19 +7,32 @@ import time
 import numpy as np
 import torch
 
-from dexforge.diffusion.envs import make_env, obs_to_state, reset_task, task_success
+from dexforge.diffusion.envs import (
+    goal_difference,
+    goal_quantity,
+    make_env,
+    obs_to_state,
+    reset_episode,
+    task_success,
+)
 from dexforge.diffusion.planner import Planner
 
 
 def run_episode(planner: Planner, task, env, seed: int) -> dict:
-    """One episode; returns success, ghost L2 (or None), executed steps and wall time."""
+    """One episode; returns success, ghost L2 (or None), executed steps, wall time and the final goal value
+    (K = 1: the goal quantity itself, e.g. the hinge angle; K > 1: the norm of the remaining goal error)."""
+    if planner.env != task.env:
+        from dexforge.errors import ConfigError
+
+        raise ConfigError(f"the run was trained on '{planner.env}' but task '{task.name}' is a '{task.env}' task",
+                          path="--task")
     gen = torch.Generator().manual_seed(seed)
-    s = reset_task(env, task, seed)
+    s, goal = reset_episode(env, task, seed)
     std = planner.snorm.std.numpy()
     ghosts, steps, info = [], 0, {}
     t0 = time.perf_counter()
     while steps < task.episode_steps:
-        acts, pred = planner.plan(s, task, generator=gen)
+        acts, pred = planner.plan(s, task, generator=gen, goal=goal)
         n = min(task.replan, planner.H - 1, task.episode_steps - steps)
         for k in range(n):
             a = acts[k] if acts is not None else planner.inverse_action(s, pred[k + 1])
@@ -33,8 +46,10 @@ def run_episode(planner: Planner, task, env, seed: int) -> dict:
         if term:
             break
     wall = time.perf_counter() - t0
+    q = goal_quantity(task.env, np.asarray(s, dtype=np.float64))  # [K]
+    final = float(q[0]) if len(q) == 1 else float(np.linalg.norm(goal_difference(task.env, goal, q)))
     return {"success": task_success(task, env, info), "ghost_l2": float(np.mean(ghosts)) if ghosts else None,
-            "steps": steps, "wall_s": wall, "final_goal_value": float(s[planner.layout.goal_idx[0]])}
+            "steps": steps, "wall_s": wall, "final_goal_value": final}
 
 
 def evaluate(planner: Planner, task, seeds: int = 5, tries: int = 1, seed0: int = 1000) -> dict:

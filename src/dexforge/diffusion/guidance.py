@@ -4,7 +4,8 @@ Contract: a guidance function is ``guidance_energy(traj, ctx) -> [B]``, differen
 ``traj = {"states": [B, H, S], "actions": [B, H, A]}`` in env units and ``ctx`` is a :class:`GuidanceContext`
 as a dict (keys below). Terms follow DexHandDiff: pre-contact ``align + dyn``; post-contact
 ``succ + dyn + penalty``, blended per step by a smooth mask on the palm–contact distance; in-hand tasks
-use ``goal + finger + dyn + penalty``.
+use ``goal + finger + dyn + penalty``. Goals are a scalar on one state entry (door hinge, hammer nail
+depth) or a vector (pen axis, relocate ball − target → 0) or a yaw (block), see :func:`goal_error`.
 """
 
 from __future__ import annotations
@@ -38,19 +39,45 @@ class GuidanceWeights:
     """Min per-step finger motion rewarded by the finger term (δ3)."""
 
 
-def phase_mask(states: torch.Tensor, palm: tuple[int, int], contact: tuple[int, int], w: GuidanceWeights) -> torch.Tensor:
+def _palm_delta(states: torch.Tensor, palm, contact, palm_rel=None) -> torch.Tensor:
+    """Palm − contact vector per step [B, H, 3]: from two positions, or read directly (``palm_rel``)."""
+    if palm_rel is not None:
+        return states[..., palm_rel[0] : palm_rel[1]]
+    return states[..., palm[0] : palm[1]] - states[..., contact[0] : contact[1]]
+
+
+def phase_mask(states: torch.Tensor, palm: tuple[int, int] | None, contact: tuple[int, int] | None,
+               w: GuidanceWeights, palm_rel: tuple[int, int] | None = None) -> torch.Tensor:
     """Smooth post-contact mask in [0, 1] per step: [B, H]."""
-    d = (states[..., palm[0] : palm[1]] - states[..., contact[0] : contact[1]]).norm(dim=-1)  # [B, H]
+    d = _palm_delta(states, palm, contact, palm_rel).norm(dim=-1)  # [B, H]
     return torch.sigmoid((w.delta1 - d) / w.kappa)
 
 
-def e_align(states, palm, contact, mask):
-    d2 = ((states[..., palm[0] : palm[1]] - states[..., contact[0] : contact[1]]) ** 2).sum(-1)  # [B, H]
+def e_align(states, palm, contact, mask, palm_rel=None):
+    d2 = (_palm_delta(states, palm, contact, palm_rel) ** 2).sum(-1)  # [B, H]
     return ((1 - mask) * d2).mean(-1) / 0.01  # scaled so 10 cm error ≈ 1
 
 
-def e_succ(states, goal_idx: int, goal: float, mask=None, ramp: bool = True):
-    err = (states[..., goal_idx] - goal) ** 2  # [B, H]
+def goal_error(states: torch.Tensor, goal_idx, goal, kind: str = "vector") -> torch.Tensor:
+    """Squared goal error per step [B, H]. ``goal_idx``: an int (scalar goal, the door's hinge) or a list of
+    indices; ``goal``: a float, [K] or [B, K]. ``kind="yaw"``: ``goal_idx`` holds a quaternion (w, x, y, z)
+    and the error is 2·(1 − cos(yaw − goal)) (wrap-safe, ≈ Δyaw² near the goal)."""
+    if isinstance(goal_idx, int):
+        return (states[..., goal_idx] - goal) ** 2
+    q = states[..., list(goal_idx)]  # [B, H, K]
+    g = torch.as_tensor(goal, dtype=states.dtype, device=states.device)
+    if g.dim() == 2:  # [B, K] -> [B, 1, K]
+        g = g[:, None, :]
+    if kind == "yaw":
+        w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+        yaw = torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))  # [B, H]
+        gy = g[..., 0] if g.dim() else g  # [], [1]->[] or [B, 1, 1]->[B, 1]
+        return 2 * (1 - torch.cos(yaw - gy))
+    return ((q - g) ** 2).sum(-1)
+
+
+def e_succ(states, goal_idx, goal, mask=None, ramp: bool = True, kind: str = "vector"):
+    err = goal_error(states, goal_idx, goal, kind)  # [B, H]
     H = err.shape[-1]
     wt = torch.linspace(0.2, 1.0, H, device=err.device) if ramp else torch.ones(H, device=err.device)
     if mask is not None:
@@ -74,11 +101,12 @@ def e_finger(states, finger: tuple[int, int], delta3: float):
 
 
 def contact_guidance(traj: dict, ctx: dict) -> torch.Tensor:
-    """Two-phase contact-aware energy (manipulation after contact: door, hammer). Returns [B]."""
+    """Two-phase contact-aware energy (manipulation after contact: door, hammer, relocate). Returns [B]."""
     s, a, w = traj["states"], traj["actions"], ctx["weights"]
-    m = phase_mask(s, ctx["palm"], ctx["contact"], w)
-    e = w.align * e_align(s, ctx["palm"], ctx["contact"], m)
-    e = e + w.succ * e_succ(s, ctx["goal_idx"], ctx["goal"], mask=m)
+    rel, kind = ctx.get("palm_rel"), ctx.get("goal_kind", "vector")
+    m = phase_mask(s, ctx["palm"], ctx["contact"], w, rel)
+    e = w.align * e_align(s, ctx["palm"], ctx["contact"], m, rel)
+    e = e + w.succ * e_succ(s, ctx["goal_idx"], ctx["goal"], mask=m, kind=kind)
     e = e + w.penalty * e_penalty(s, ctx["obj_idx"], w.delta2)
     if ctx.get("dynamics") is not None and a is not None:
         e = e + w.dyn * e_dyn(s, a, ctx["dynamics"], ctx["state_std"])
@@ -88,7 +116,7 @@ def contact_guidance(traj: dict, ctx: dict) -> torch.Tensor:
 def inhand_guidance(traj: dict, ctx: dict) -> torch.Tensor:
     """In-hand energy (pen, block): goal + finger activity + dynamics + penalty. Returns [B]."""
     s, a, w = traj["states"], traj["actions"], ctx["weights"]
-    e = w.succ * e_succ(s, ctx["goal_idx"], ctx["goal"])
+    e = w.succ * e_succ(s, ctx["goal_idx"], ctx["goal"], kind=ctx.get("goal_kind", "vector"))
     e = e + w.finger * e_finger(s, ctx["hand"], w.delta3)
     e = e + w.penalty * e_penalty(s, ctx["obj_idx"], w.delta2)
     if ctx.get("dynamics") is not None and a is not None:
@@ -98,4 +126,5 @@ def inhand_guidance(traj: dict, ctx: dict) -> torch.Tensor:
 
 def naive_goal_guidance(traj: dict, ctx: dict) -> torch.Tensor:
     """Diffuser-style goal guidance: pull the object state to the goal at every step (no contact logic)."""
-    return ctx["weights"].succ * e_succ(traj["states"], ctx["goal_idx"], ctx["goal"])
+    return ctx["weights"].succ * e_succ(traj["states"], ctx["goal_idx"], ctx["goal"],
+                                        kind=ctx.get("goal_kind", "vector"))

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dexforge.diffusion.envs import LAYOUTS, TaskSpec
+from dexforge.diffusion.envs import LAYOUTS, TaskSpec, goal_difference, goal_quantity
 from dexforge.diffusion.guidance import (
     GuidanceWeights,
     contact_guidance,
@@ -90,7 +90,8 @@ class Planner:
         if kind not in bundle["models"]:
             raise ConfigError(f"the run has no '{kind}' model needed by method '{method}'; retrain with it", path="RUN")
         dim, mults = tc["dim"], tuple(tc["mults"])
-        shapes = model_shapes(kind, sd, ad)
+        self.gd = int(bundle.get("goal_dim", 1))  # goal-difference length the state/action nets were trained with
+        shapes = model_shapes(kind, sd, ad, self.gd)
         self.net = TemporalUnet(shapes[0], dim, mults, cond_dim=shapes[1])
         self.net.load_state_dict(bundle["models"][kind])
         self.net.eval().requires_grad_(False)
@@ -116,17 +117,45 @@ class Planner:
     def _dyn_env_units(self, s, a):  # env-unit states [..., S] and actions [..., A] -> next states
         return self.snorm.unnorm(self.dyn(self.snorm.norm(s), self.anorm.norm(a)))
 
-    def context(self, task: TaskSpec) -> dict:
+    def goal_vector(self, task: TaskSpec, goal=None) -> np.ndarray:
+        """The planner goal [K] for ``task``: ``goal`` when given (per-episode goals from
+        ``envs.reset_episode``), else the task's fixed scalar goal (door, hammer)."""
+        if goal is not None:
+            return np.asarray(goal, dtype=np.float64).reshape(-1)
+        if not np.isfinite(task.goal):
+            raise ConfigError(f"task '{task.name}' draws its goal per episode; pass the goal from "
+                              "envs.reset_episode to plan()", path="goal")
+        return np.array([task.goal])
+
+    def context(self, task: TaskSpec, goal=None) -> dict:
         L = self.layout
-        return {"goal": task.goal, "goal_idx": L.goal_idx[0], "palm": L.palm, "contact": L.contact,
-                "obj_idx": list(L.obj) + list(L.goal_idx), "hand": L.hand, "weights": self.weights,
-                "dynamics": self._dyn_env_units, "state_std": self.snorm.std, "task": task.name}
+        g = self.goal_vector(task, goal)  # [K]
+        if L.goal_kind == "vector" and len(L.goal_idx) == 1:  # scalar goal on one entry (door, hammer)
+            gi, gv = L.goal_idx[0], float(g[0])
+        else:
+            gi, gv = list(L.goal_idx), torch.as_tensor(g, dtype=torch.float32)
+        return {"goal": gv, "goal_idx": gi, "goal_kind": L.goal_kind, "palm": L.palm, "contact": L.contact,
+                "palm_rel": L.palm_rel, "obj_idx": list(L.obj) + list(L.goal_idx), "hand": L.hand,
+                "weights": self.weights, "dynamics": self._dyn_env_units, "state_std": self.snorm.std,
+                "task": task.name}
+
+    def _inpaint_goal(self, g: np.ndarray) -> tuple[list[int], torch.Tensor]:
+        """(state indices, normalized values) that goal inpainting fixes in the last planned state."""
+        L = self.layout
+        idx = list(L.goal_idx)
+        if L.goal_kind == "yaw":  # a pure z-rotation quaternion for the goal yaw
+            vals = np.array([np.cos(g[0] / 2), 0.0, 0.0, np.sin(g[0] / 2)])
+        else:
+            vals = np.broadcast_to(g, (len(idx),)).copy()
+        v = torch.as_tensor(vals, dtype=torch.float32)
+        return idx, (v - self.snorm.mean[idx]) / self.snorm.std[idx]
 
     def energy_fn(self):
         if self.method == "ours":
             if self.guidance_fn is not None:
                 return self.guidance_fn
-            return contact_guidance if self.layout.palm is not None else inhand_guidance
+            contact = self.layout.palm is not None or self.layout.palm_rel is not None
+            return contact_guidance if contact else inhand_guidance
         if self.method == "diffuser-guided":
             return naive_goal_guidance
         return None
@@ -138,29 +167,31 @@ class Planner:
 
     # -- sampling -------------------------------------------------------------------------------
     @torch.no_grad()
-    def plan(self, state: np.ndarray, task: TaskSpec, generator: torch.Generator | None = None):
-        """Plan from ``state`` [S]. Returns (actions [H, A] in env units [-1, 1] or None, states [H, S] or None)."""
+    def plan(self, state: np.ndarray, task: TaskSpec, generator: torch.Generator | None = None, goal=None):
+        """Plan from ``state`` [S] towards ``goal`` [K] (default: the task's fixed goal). Returns
+        (actions [H, A] in env units [-1, 1] or None, states [H, S] or None)."""
         cfg = self.cfg
         s0n = self.snorm.norm(torch.as_tensor(state, dtype=torch.float32))  # [S]
-        gi = self.layout.goal_idx[0]
-        gdiff = torch.tensor([[task.goal - float(state[gi])]], dtype=torch.float32)
+        gvec = self.goal_vector(task, goal)  # [K]
+        gd = goal_difference(self.env, gvec, goal_quantity(self.env, np.asarray(state, dtype=np.float64)))  # [K]
+        gdiff = torch.tensor(gd[None, : self.gd], dtype=torch.float32)  # [1, gd]
         efn = self.energy_fn()
         B = cfg.samples if efn is not None else 1
         D = {"joint": self.ad + self.sd, "state": self.sd, "action": self.ad}[self.kind]
         use_goal = self.method in ("decision-diffuser", "diffusion-policy")
         if self.kind == "joint":
             cond = s0n[None].expand(B, -1)  # [B, S]
-        else:  # [B, S+2]: s_0, goal difference, keep flag (0 = unconditional)
+        else:  # [B, S+gd+1]: s_0, goal difference, keep flag (0 = unconditional)
             keep = torch.ones(1, 1) if use_goal else torch.zeros(1, 1)
             cond = torch.cat([s0n[None], gdiff * keep, keep], -1).expand(B, -1)
-        cond_u = torch.cat([s0n[None], torch.zeros(1, 2)], -1).expand(B, -1) if self.kind != "joint" else None
+        cond_u = torch.cat([s0n[None], torch.zeros(1, self.gd + 1)], -1).expand(B, -1) if self.kind != "joint" else None
         if self._sched is None:
             self._sched = make_scheduler(cfg.scheduler, self.n_train, cfg.steps)
         sched = self._sched
         sched.set_timesteps(cfg.steps)  # also resets the multistep solver's history
         x = torch.randn((B, self.H, D), generator=generator)
-        ctx = self.context(task)
-        goal_n = (task.goal - self.snorm.mean[gi]) / self.snorm.std[gi]
+        ctx = self.context(task, gvec)
+        gidx, goal_n = self._inpaint_goal(gvec)
 
         def inpaint(x):
             if self.kind == "joint":
@@ -168,7 +199,7 @@ class Planner:
             elif self.kind == "state":
                 x[:, 0] = s0n
                 if self.method == "diffuser-inpaint":
-                    x[:, -1, gi] = goal_n
+                    x[:, -1, gidx] = goal_n
             return x
 
         x = inpaint(x)

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from dexforge.diffusion.data import TrajectoryDataset
-from dexforge.diffusion.envs import LAYOUTS
+from dexforge.diffusion.envs import goal_difference, goal_quantity
 from dexforge.diffusion.model import DynamicsModel, InverseDynamics, TemporalUnet
 
 
@@ -84,8 +84,8 @@ class Normalizer:
 
 
 def goal_value(env: str, states: np.ndarray) -> np.ndarray:
-    """Scalar goal quantity of states [..., S] (door: hinge angle)."""
-    return states[..., LAYOUTS[env].goal_idx[0]]
+    """Goal quantity of states [..., S] -> [..., K] (door: hinge angle, K = 1; see ``envs.goal_quantity``)."""
+    return goal_quantity(env, states)
 
 
 def _scheduler(n: int):
@@ -95,10 +95,10 @@ def _scheduler(n: int):
     return diffusers.DDPMScheduler(num_train_timesteps=n, beta_schedule="squaredcos_cap_v2", clip_sample=False)
 
 
-def model_shapes(kind: str, sd: int, ad: int) -> tuple[int, int]:
+def model_shapes(kind: str, sd: int, ad: int, gd: int = 1) -> tuple[int, int]:
     """(transition dim, condition dim) of a diffusion model kind. Every model is conditioned on the
-    normalized current state s_0; state/action models also get (goal difference, keep flag) for CFG."""
-    return {"joint": (ad + sd, sd), "state": (sd, sd + 2), "action": (ad, sd + 2)}[kind]
+    normalized current state s_0; state/action models also get (goal difference [gd], keep flag) for CFG."""
+    return {"joint": (ad + sd, sd), "state": (sd, sd + gd + 1), "action": (ad, sd + gd + 1)}[kind]
 
 
 def _save(bundle: dict, out: str | Path) -> None:
@@ -153,11 +153,11 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
     S_w, A_w, idx = ds.windows(H)  # [M, H, S], [M, H, A]
     # goal difference for classifier-free baselines: final hinge of the episode minus hinge at window start
     final_goal = goal_value(ds.env, ds.states[np.arange(len(ds.lengths)), ds.lengths])  # [N]
-    gdiff = (final_goal[idx[:, 0]] - goal_value(ds.env, S_w[:, 0]))[:, None].astype(np.float32)  # [M, 1]
+    gdiff = goal_difference(ds.env, final_goal[idx[:, 0]], goal_value(ds.env, S_w[:, 0])).astype(np.float32)  # [M, K]
     snorm, anorm = Normalizer.fit(ds.states), Normalizer.fit(ds.actions)
     Sn = snorm.norm(torch.as_tensor(S_w))  # [M, H, S]
     An = anorm.norm(torch.as_tensor(A_w))  # [M, H, A]
-    G = torch.as_tensor(gdiff)  # [M, 1]
+    G = torch.as_tensor(gdiff)  # [M, K]
     M, sd, ad = Sn.shape[0], ds.state_dim, ds.action_dim
     stats: dict = {"windows": int(M)}
     dyn, inv, stats["dyn_loss"], stats["inv_loss"] = _train_dynamics(ds, snorm, anorm, cfg, rng, log, t0)
@@ -168,7 +168,7 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
               "srange": {"lo": flat.min(0).values.numpy(), "hi": flat.max(0).values.numpy()},
               "arange": {"lo": aflat.min(0).values.numpy(), "hi": aflat.max(0).values.numpy()},
               "state_dim": sd, "action_dim": ad, "dyn": dyn.state_dict(), "inv": inv.state_dict(), "models": {},
-              "stats": stats}
+              "stats": stats, "goal_dim": int(G.shape[1])}
     if out is not None:
         _save(bundle, out)
 
@@ -178,7 +178,7 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
     for kind in cfg.methods:
         if kind not in ("joint", "state", "action"):
             raise ValueError(f"unknown model kind {kind}")
-        D, C = model_shapes(kind, sd, ad)
+        D, C = model_shapes(kind, sd, ad, int(G.shape[1]))
         net = TemporalUnet(D, cfg.dim, cfg.mults, cond_dim=C)
         ema = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema)) if cfg.ema > 0 else None
         opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
