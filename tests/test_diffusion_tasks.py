@@ -166,8 +166,13 @@ def _tiny_dataset(env: str):
                              success=np.array([False, False]), source="random")
 
 
-@pytest.mark.parametrize("env,task", [("relocate", "relocate-half"), ("hammer", "hammer-half")])
-def test_tiny_train_and_eval_non_door_tasks(tmp_path, env, task):
+_ALL = ("ours", "diffuser-inpaint", "decision-diffuser", "diffusion-policy")
+
+
+@pytest.mark.parametrize("env,task,methods", [("relocate", "relocate-half", _ALL), ("hammer", "hammer-half", _ALL),
+                                              ("pen", "pen-half", ("ours", "diffusion-policy")),
+                                              ("block", "block-rotz-half", ("ours", "diffuser-inpaint"))])
+def test_tiny_train_and_eval_non_door_tasks(tmp_path, env, task, methods):
     from typer.testing import CliRunner
 
     from dexforge.cli import app
@@ -179,9 +184,9 @@ def test_tiny_train_and_eval_non_door_tasks(tmp_path, env, task):
     cfg = TrainConfig(horizon=8, dim=16, diffusion_steps=20, steps=5, dyn_steps=5, batch=16,
                       methods=("joint", "state", "action"))
     bundle = train_all(_tiny_dataset(env), cfg, out=run, log=lambda m: None)
-    assert bundle["goal_dim"] == (3 if env == "relocate" else 1)
+    assert bundle["goal_dim"] == (3 if env in ("relocate", "pen") else 1)
     r = CliRunner()
-    for method in ("ours", "diffuser-inpaint", "decision-diffuser", "diffusion-policy"):
+    for method in methods:
         res = r.invoke(app, ["diffuse", "eval", str(run), "--task", task, "--method", method, "--seeds", "1",
                              "--steps", "2", "--max-steps", "10", "--json"])
         assert res.exit_code == 0, res.output

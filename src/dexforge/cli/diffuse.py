@@ -21,7 +21,8 @@ def register(app: typer.Typer) -> None:
               goals: str = typer.Option("full", help="goal set: full | train-half (the half a *-half task trains on)"),
               minari: str = typer.Option("", help="load a local Minari dataset id instead (e.g. D4RL/door/expert-v2)"),
               json_out: bool = typer.Option(False, "--json")):
-        """Collect demonstrations for the training-distribution goal (door: scripted 90° opening)."""
+        """Collect demonstrations for the training-distribution goals (door: scripted 90° opening; relocate:
+        scripted grasp-and-carry; pen, block: sampling MPC; hammer: no working demonstrator, use --minari)."""
         from dexforge.cli._common import echo_json
         from dexforge.diffusion.data import load_minari
         from dexforge.diffusion.demos import collect_demos

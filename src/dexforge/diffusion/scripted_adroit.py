@@ -7,8 +7,13 @@ affine position servos, ``force = kp*ctrl - kb*q``, sag by several cm under the 
 
 * Relocate: hover 10 cm above the ball → descend onto it → close the fingers (MCP-heavy wrap) → lift →
   carry the ball to the target keeping the grasp offset.
-* Hammer: hover above the handle → descend (arm pitch) → close the fingers → lift the hammer to the nail's
-  height → swing the arm (yaw) so the head sweeps through the nail along its axis, repeating strikes.
+* Hammer (**does not succeed yet**: 0 of 20 episodes, nail never moved): hover above the handle → descend
+  (arm pitch) → close the fingers → lift the hammer to the nail's height → swing the arm so the head sweeps
+  through the nail along its axis, repeating strikes. Measured failure: the palm cannot get low enough for
+  a power grasp (fingers and palm meet the handle and table first), so the handle is held by the fingertips;
+  the 0.25 kg hammer, whose centre of mass is 11 cm towards the head, lifts to ≈ 12–15 cm and slips out of
+  that pinch within ≈ 30 steps. The nail also sits ≈ 16 cm in front of the palm's reachable sphere (the arm
+  has only pitch and yaw), so the hammer would have to be yawed ≈ 40° in the hand to reach it.
 """
 
 from __future__ import annotations
@@ -171,7 +176,8 @@ _HAMMER_FLEX = [5, 6, 7, 9, 10, 11, 13, 14, 15, 18, 19, 20]  # FF/MF/RF/LF J2, J
 
 
 class HammerScript:
-    """Stateful scripted policy for ``AdroitHandHammer-v1`` (the arm has only pitch ARRx and yaw ARRy)."""
+    """Stateful scripted policy for ``AdroitHandHammer-v1`` (the arm has only pitch ARRx and yaw ARRy).
+    Draft: it lifts the hammer but drops it before the strike (see the module docstring)."""
 
     def __init__(self, env, cfg: HammerScriptConfig, rng: np.random.Generator):
         self.u, self.cfg, self.rng = env.unwrapped, cfg, rng
@@ -289,7 +295,9 @@ def collect_hammer_demos(n_episodes: int = 100, *, seed: int = 0, goal_set: str 
                          keep_failures: bool = False, noise: float = 0.0,
                          episode_steps: int = 200):
     """Scripted hammer demonstrations (full drives: the half-drive task trains on them too, see
-    :func:`envs.set_goal`). Success = the env's own flag at the last step (nail head within 1 cm of the goal)."""
+    :func:`envs.set_goal`). Success = the env's own flag at the last step (nail head within 1 cm of the goal).
+    The controller does not succeed yet (module docstring), so without ``keep_failures`` this raises
+    :class:`DexforgeError`; use ``--minari`` with a local D4RL hammer dataset instead."""
     def make(e, rng):
         return HammerScript(e, HammerScriptConfig(noise=noise, rate=float(rng.uniform(0.025, 0.035))), rng)
 
