@@ -1,12 +1,14 @@
-"""What PPO adds over the primitive priors: per RL stage and for the whole chain, on randomized worlds.
+"""What PPO adds over the primitive priors, per RL stage, on randomized worlds.
 
-    python bench/bench_ppo.py --tasks pick_bottle --budgets 0,2000,8000,30000 --num-envs 32 --episodes 64
+    python bench/bench_ppo.py --task pick_bottle --stage 1 --budgets 0,2000,8000,30000 --num-envs 32
 
-For each task (motion_planning mode, generated with the heuristic backend; a task without randomization gets
-``bench_policy.BENCH_RANDOMIZATION``): the chain with every RL stage at action 0 (the prior alone), then per
-PPO budget a fresh training (same seed) and the chain with the trained deterministic policies. Both chains run
-from the same ``--episodes`` held-out resets. ``--set`` overrides options for every budget, e.g.
-``--set residual_scale=0.02,0.3 --set ppo.normalize=false --set ppo.log_std_init=-2``.
+For one task (motion_planning mode, generated with the heuristic backend; a task without randomization gets
+``bench_policy.BENCH_RANDOMIZATION``) and one RL stage k: the stages before k run with their priors alone
+(MP plans, RL stages at action 0) from ``--pool`` training resets and ``--episodes`` held-out resets; their
+successful end states are stage k's training pool and evaluation pool. Stage k is then rolled out on the
+evaluation pool with action 0 (the prior alone) and, per PPO budget, after a fresh PPO run (same seed) on the
+training pool with the trained deterministic policy. ``--set`` overrides options (one config per ``--set``
+group, ``;``-separated), e.g. ``--set "ppo.normalize=false;residual_scale=0.02,0.3"``. JSON lines on stdout.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_policy import TASKS, _randomize  # noqa: E402
@@ -25,8 +29,8 @@ from bench_policy import TASKS, _randomize  # noqa: E402
 def _apply(opts, assignments: list[str]) -> dict:
     """``key=value`` overrides on TrainOptions (``ppo.<field>`` for PPOConfig); returns them as a dict."""
     out = {}
-    for a in assignments:
-        key, val = a.split("=", 1)
+    for a in [x for x in assignments if x.strip()]:
+        key, val = a.strip().split("=", 1)
         target, name = (opts.ppo, key[4:]) if key.startswith("ppo.") else (opts, key)
         cur = getattr(target, name)
         if isinstance(cur, bool):
@@ -42,57 +46,116 @@ def _apply(opts, assignments: list[str]) -> dict:
     return out
 
 
-def _rates(res: dict) -> dict:
-    return {"success_rate": res["success_rate"], "episodes": res["episodes"],
-            "per_stage": {p["stage"]: f"{p['succeeded']}/{p['entered']}" for p in res["per_stage"]}}
+def _advance(runner, j: int, pool: np.ndarray) -> np.ndarray:
+    """Successful end states of stage ``j`` run with its prior alone (MP plan / action 0) from ``pool``."""
+    from dexforge.learn.eval import rollout_stage, zero_policy
+
+    env = runner.stage_env(j, pool)
+    if runner.stages[j].method == "RL":
+        ro = rollout_stage(env, pool, policy=zero_policy(env.action_dim))
+    else:
+        ro = rollout_stage(env, pool, plan_target=runner.plan_for(j), plan_library=runner.plan_library(j))
+    out = ro.end_states[ro.success]
+    if len(out) == 0:
+        raise SystemExit(f"stage {j} ({runner.stages[j].name}) never succeeded from its prior")
+    return out
+
+
+def _failures(env, ro) -> dict:
+    """Why the failed rows failed, from the stage's end states: finger groups touching, thumb, object moved."""
+    sim = env.sim
+    fails = np.flatnonzero(~ro.success)
+    if not len(fails):
+        return {}
+    obj = env.view.object_names[0] if env.view.object_names else None
+    out: dict[str, float] = {}
+    n = sim.num_envs
+    touch, thumb, moved = [], [], []
+    for s in range(0, len(fails), n):
+        rows = fails[s:s + n]
+        sim.set_state(ro.end_states[rows], np.arange(len(rows)))
+        env.view.refresh()
+        if obj is not None:
+            cf = np.asarray(env.view.contact_forces(obj))[: len(rows)]  # [R, 6]
+            touch += list((cf[:, :5] > 0.05).sum(-1))
+            thumb += list(cf[:, 0] > 0.05)
+    out["fingers_touching_mean"] = round(float(np.mean(touch)), 2) if touch else 0.0
+    out["thumb_touching"] = round(float(np.mean(thumb)), 2) if thumb else 0.0
+    out["lengths_mean"] = round(float(ro.lengths[fails].mean()), 1)
+    del moved
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--tasks", default="pick_bottle")
+    ap.add_argument("--task", default="pick_bottle")
+    ap.add_argument("--stage", type=int, default=1, help="index of the RL stage to measure")
     ap.add_argument("--budgets", default="0,2000,8000,30000")
     ap.add_argument("--num-envs", type=int, default=32)
-    ap.add_argument("--episodes", type=int, default=64)
-    ap.add_argument("--pool-episodes", type=int, default=64)
+    ap.add_argument("--pool", type=int, default=64, help="training resets (stage k's training pool)")
+    ap.add_argument("--episodes", type=int, default=64, help="held-out resets (stage k's evaluation pool)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--set", action="append", default=[], help="TrainOptions override key=value (ppo.<field>)")
+    ap.add_argument("--set", action="append", default=[""], help="';'-separated key=value overrides, one config each")
     ap.add_argument("--work", default="/tmp/dexforge_bench_ppo")
     ap.add_argument("--out", default="bench_ppo.json")
     a = ap.parse_args()
 
     import torch
 
+    from dexforge.learn.eval import rollout_stage, zero_policy
+    from dexforge.learn.train import StagePolicy, train_stage
     from dexforge.recipes.gendexhand import EVAL_RESET_OFFSET, TaskRunner, TrainOptions
     from dexforge.tasks.pipeline import GenerateOptions, generate_tasks
 
     torch.set_num_threads(1)
+    gen = Path(a.work) / a.task
+    s = generate_tasks(GenerateOptions(out=gen, instruction=TASKS[a.task], render=False, resume=True))
+    task_dir = gen / s.tasks[0].task_dir
+    rand = _randomize(task_dir)
+    t0 = time.perf_counter()
+    runner = TaskRunner(task_dir, TrainOptions(timesteps=0, num_envs=a.num_envs, pool_episodes=a.num_envs,
+                                               progress=False, seed=a.seed))
+    k = a.stage
+    train_pool = runner._reset_pool(a.pool)
+    for j in range(k + 1):  # generated code of stages 0..k (validated on their real start states)
+        runner.generate_code(j, None if j == 0 else train_pool)
+        if j < k:
+            train_pool = _advance(runner, j, train_pool)
+    eval_pool = runner._reset_pool(a.episodes, offset=EVAL_RESET_OFFSET)
+    for j in range(k):
+        eval_pool = _advance(runner, j, eval_pool)
+    rs = runner.stages[k]
+    if rs.method != "RL":
+        raise SystemExit(f"stage {k} ({rs.name}) is a motion-planning stage")
+    env = runner.stage_env(k, eval_pool)
+    base = rollout_stage(env, eval_pool, policy=zero_policy(env.action_dim))
+    head = {"task": a.task, "stage": rs.name, "control_mode": rs.control_mode, "randomization": rand,
+            "train_pool": len(train_pool), "eval_pool": len(eval_pool),
+            "prior_alone": f"{int(base.success.sum())}/{len(eval_pool)}", "prior_failures": _failures(env, base),
+            "pools_seconds": round(time.perf_counter() - t0, 1)}
+    print(json.dumps(head), flush=True)
     rows = []
-    for key in a.tasks.split(","):
-        gen = Path(a.work) / key
-        s = generate_tasks(GenerateOptions(out=gen, instruction=TASKS[key], render=False, resume=True))
-        task_dir = gen / s.tasks[0].task_dir
-        rand = _randomize(task_dir)
-        base = None
+    for group in a.set:
         for budget in [int(b) for b in a.budgets.split(",")]:
-            t0 = time.perf_counter()
-            opts = TrainOptions(timesteps=budget, num_envs=a.num_envs, pool_episodes=a.pool_episodes,
-                                progress=False, seed=a.seed)
-            sets = _apply(opts, a.set)
-            r = TaskRunner(task_dir, opts)
-            tr = r.train()
-            t_train = time.perf_counter() - t0
-            if base is None:
-                base = _rates(r.chain(a.episodes, zero_residual=True, reset_offset=EVAL_RESET_OFFSET))
-                print(json.dumps({"task": key, "prior_alone": base}), flush=True)
-            ev = _rates(r.chain(a.episodes, reset_offset=EVAL_RESET_OFFSET))
-            train_rates = {st["stage"]: st.get("pool_success_rate") for st in tr["stages"]}
-            row = {"task": key, "budget": budget, "num_envs": a.num_envs, "set": sets, "randomization": rand,
-                   "prior_alone": base, "after_ppo": ev, "pool_rates_after_training": train_rates,
-                   "train_env_steps": tr["train_env_steps"], "train_seconds": round(t_train, 1),
-                   "seconds": round(time.perf_counter() - t0, 1)}
+            t1 = time.perf_counter()
+            opts = TrainOptions(timesteps=budget, num_envs=a.num_envs, progress=False, seed=a.seed)
+            sets = _apply(opts, group.split(";"))
+            runner.opts = opts
+            sdir = Path(a.work) / "runs" / f"{a.task}_{k}_{abs(hash(group)) % 10**6}_{budget}"
+            res = train_stage(runner.stage_env(k, train_pool), sdir, timesteps=budget, cfg=opts.ppo,
+                              seed=a.seed + k, progress=False)
+            t_train = time.perf_counter() - t1
+            env = runner.stage_env(k, eval_pool)
+            ro = rollout_stage(env, eval_pool, policy=StagePolicy(sdir))
+            hist = res.history
+            row = {**{key: head[key] for key in ("task", "stage", "prior_alone")}, "budget": budget, "set": sets,
+                   "after_ppo": f"{int(ro.success.sum())}/{len(eval_pool)}", "failures": _failures(env, ro),
+                   "train_success_first_last": [h.get("rollout/success_rate") for h in (hist[:1] + hist[-1:])]
+                   if hist else None,
+                   "train_seconds": round(t_train, 1), "seconds": round(time.perf_counter() - t1, 1)}
             rows.append(row)
             print(json.dumps(row), flush=True)
-    Path(a.out).write_text(json.dumps({"rows": rows}, indent=2))
+    Path(a.out).write_text(json.dumps({"head": head, "rows": rows}, indent=2))
 
 
 if __name__ == "__main__":

@@ -20,8 +20,7 @@ _STAGES = [
 ]
 
 
-@pytest.fixture()
-def cabinet_task(tmp_path):
+def _cabinet(tmp_path, randomization=None):
     from dexforge.scene.config import SceneConfig
     from dexforge.scene.io import save_scene
 
@@ -30,11 +29,16 @@ def cabinet_task(tmp_path):
                       robot={"name": "ur10e_shadow", "base_pos": [-0.5, 0.0, 0.0]},
                       objects=[{"name": "cabinet", "asset": "articulated/cabinet", "pos": [0.0772, -0.4661, 0.0],
                                 "quat": [0.9428702722538304, 0.0, 0.0, -0.33316009619999165]}],
-                      stages=_STAGES)
+                      stages=_STAGES, randomization=randomization or {})
     d = tmp_path / "open_cabinet_door"
     d.mkdir()
     save_scene(cfg, d / "task.yaml")
     return d
+
+
+@pytest.fixture()
+def cabinet_task(tmp_path):
+    return _cabinet(tmp_path, {"object_pos": 0.0, "object_yaw": 0.0, "robot_qpos": 0.0})
 
 
 def test_cabinet_chain_succeeds_from_primitive_priors(cabinet_task):
@@ -62,7 +66,8 @@ def test_no_subgoal_prior_is_a_schedule_of_stage_primitives(cabinet_task):
     r = TaskRunner(cabinet_task, TrainOptions(mode="no_subgoal", num_envs=1, progress=False))
     prior = r.primitive_for(0)
     assert isinstance(prior, P.Sequence)
-    assert [type(p).__name__ for p in prior.parts] == ["Approach", "Grasp", "Articulate"]
+    names = [type(p).__name__ for p in prior.parts]
+    assert names[0].endswith("Approach") and names[1:] == ["Grasp", "Articulate"], names
     assert prior.bounds[-1] <= r.stages[0].episode_steps
     r.sim.set_control_mode("both", action_type="delta")
     prior.reset(np.arange(1))
@@ -71,3 +76,24 @@ def test_no_subgoal_prior_is_a_schedule_of_stage_primitives(cabinet_task):
         r.sim.set_joint_targets(prior.targets())
         r.sim.step()
     assert np.linalg.norm(r.sim.palm_pos - start) > 0.05  # the approach part moved the palm toward the handle
+
+
+def test_randomized_worlds_reuse_one_plan_and_zero_residual_is_the_prior(tmp_path):
+    """Every world differs (object pose, arm joints): the approach is planned once and shifted onto the other
+    worlds (collision-checked), the chain still succeeds; ``zero_residual`` runs the priors alone."""
+    import torch
+
+    from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
+
+    torch.set_num_threads(1)
+    task = _cabinet(tmp_path, {"object_pos": 0.015, "object_yaw": 0.15, "robot_qpos": 0.01})
+    r = TaskRunner(task, TrainOptions(timesteps=64, num_envs=3, pool_episodes=3, progress=False))
+    pool = r._reset_pool(3)
+    assert len({np.round(row, 4).tobytes() for row in pool}) == 3  # distinct worlds
+    m = r.train()
+    assert m["stages"][0]["pool_successes"] == 3, m["stages"]
+    ev = r.chain(3, zero_residual=True, reset_offset=123)
+    stats = r.plan_stats()
+    (seg,) = stats.values()
+    assert seg["planned"] == 1 and seg["reused"] == 5 and seg["rejected"] == 0, stats
+    assert ev["per_stage"][0]["succeeded"] == 3 and ev["success_rate"] > 0, ev
