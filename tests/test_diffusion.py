@@ -22,7 +22,7 @@ from dexforge.errors import ConfigError  # noqa: E402
 @pytest.fixture(scope="module")
 def demos():
     torch.set_num_threads(1)
-    ds, stats = collect_door_demos(n_episodes=8, seed=3)
+    ds, stats = collect_door_demos(n_episodes=8, seed=3, goal_jitter=0.05, tol=0.25, hold_steps=1)  # the task bar
     return ds, stats
 
 

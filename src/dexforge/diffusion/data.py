@@ -78,44 +78,67 @@ class TrajectoryDataset:
 
 
 def collect_door_demos(n_episodes: int = 40, goal: float = 1.57, noise: float = 0.0, seed: int = 0,
-                       episode_steps: int = 200, keep_failures: bool = False) -> tuple[TrajectoryDataset, dict]:
-    """Run the scripted door controller; returns the dataset and stats (attempts, success rate)."""
+                       episode_steps: int = 200, keep_failures: bool = False, goal_jitter: float = 0.1,
+                       tol: float = 0.05, hold_steps: int = 20,
+                       script: dict | None = None) -> tuple[TrajectoryDataset, dict]:
+    """Run the scripted door controller; returns the dataset and stats.
+
+    Each episode's target is ``goal + U(-goal_jitter, goal_jitter)`` (the training distribution stays
+    "90°", with hinge-goal variation inside it). An episode succeeds when the hinge is within ``tol`` of
+    *its* target at the end and over the last ``hold_steps`` steps (opened to the goal and held there);
+    only successes are kept unless ``keep_failures``. ``script`` overrides :class:`DoorScriptConfig` fields.
+    Stats: attempts, kept, success_rate (the criterion above), success_rate_task (final hinge within the
+    task tolerance 0.25 rad of ``goal``), final hinge mean/std, final error |hinge - target| mean/max over
+    the kept demos, first step within ``tol`` of the target (mean over successes).
+    """
     from dexforge.diffusion.envs import make_env, obs_to_state
     from dexforge.diffusion.scripted import DoorScript, DoorScriptConfig
 
+    if tol <= 0 or goal_jitter < 0 or hold_steps < 1:
+        raise ConfigError("collect_door_demos needs tol > 0, goal_jitter >= 0 and hold_steps >= 1")
     e = make_env("door", max_episode_steps=episode_steps)
     rng = np.random.default_rng(seed)
-    S, A, L, ok, finals = [], [], [], [], []
-    attempts = 0
+    S, A, L, ok = [], [], [], []
+    finals, errs, reach, kept_err = [], [], [], []
     for ep in range(n_episodes):
         obs, _ = e.reset(seed=seed * 100_000 + ep)
-        cfg = DoorScriptConfig(goal=goal + rng.uniform(-0.05, 0.05), noise=noise,
-                               arm_rate=float(rng.uniform(0.04, 0.06)))
+        target = goal + float(rng.uniform(-goal_jitter, goal_jitter))
+        cfg = DoorScriptConfig(goal=target, noise=noise, **(script or {}))
         pol = DoorScript(e, cfg, rng)
-        states, actions = [obs_to_state("door", obs)], []
+        states, actions, hinge = [obs_to_state("door", obs)], [], []
         for _ in range(episode_steps):
             a = pol.act()
             obs, _, term, trunc, _ = e.step(a)
             actions.append(a)
             states.append(obs_to_state("door", obs))
+            hinge.append(float(e.unwrapped.data.qpos[28]))
             if term or trunc:
                 break
-        attempts += 1
-        hinge = float(e.unwrapped.data.qpos[28])
-        finals.append(hinge)
-        success = abs(hinge - goal) <= 0.25
+        h = np.asarray(hinge)  # [T]
+        finals.append(h[-1])
+        errs.append(abs(h[-1] - target))
+        success = bool(np.all(np.abs(h[-hold_steps:] - target) <= tol))
+        inside = np.nonzero(np.abs(h - target) <= tol)[0]
+        if success:
+            reach.append(int(inside[0]))
         if success or keep_failures:
             S.append(np.stack(states))
             A.append(np.stack(actions))
             L.append(len(actions))
             ok.append(success)
+            kept_err.append(errs[-1])
     e.close()
     if not S:
         raise DexforgeError("the scripted door controller produced no successful demonstration; "
                             "rerun with more --episodes or --keep-failures")
     ds = _pad(S, A, L, ok, env="door", source="scripted")
-    stats = {"attempts": attempts, "kept": len(S), "success_rate": float(np.mean([abs(h - goal) <= 0.25 for h in finals])),
-             "final_hinge_mean": float(np.mean(finals)), "final_hinge_std": float(np.std(finals))}
+    fin = np.asarray(finals)
+    stats = {"attempts": n_episodes, "kept": len(S), "success_rate": len(reach) / n_episodes,
+             "success_rate_task": float(np.mean(np.abs(fin - goal) <= 0.25)),
+             "final_hinge_mean": float(fin.mean()), "final_hinge_std": float(fin.std()),
+             "kept_final_error_mean": float(np.mean(kept_err)), "kept_final_error_max": float(np.max(kept_err)),
+             "reach_step_mean": float(np.mean(reach)) if reach else None,
+             "goal": goal, "goal_jitter": goal_jitter, "tol": tol, "hold_steps": hold_steps}
     return ds, stats
 
 
