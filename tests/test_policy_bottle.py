@@ -72,3 +72,25 @@ def test_free_object_grasp_prior_closes_the_thumb_first(bottle_task):
     assert moved[g.thumb].any() and not moved[~g.thumb].any()  # only the thumb moves in the first step
     lf4 = [i for i, j in enumerate(g.hand) if r.sim.layout.robot_joints[j].endswith("LFJ4")]
     assert np.allclose(g.closed[0, g.hand[lf4]], q0[0, g.hand[lf4]])  # no little-finger cupping
+
+
+def test_freeze_dofs_approach_prior_reaches_the_grasp_pose(bottle_task):
+    """The arm-only RL approach (``freeze_dofs``) with a zero residual is the planned approach: a collision-checked
+    plan to the stand-off, then the palm line in (the straight palm line alone stalled 4.5-5 cm short, the wrist
+    on the table, 0/8)."""
+    import torch
+
+    from dexforge.learn.eval import rollout_stage
+    from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
+    from dexforge.recipes.priors import PlannedApproach
+    from dexforge.rewards.codegen import load_stage_functions
+
+    torch.set_num_threads(1)
+    r = TaskRunner(bottle_task, TrainOptions(mode="freeze_dofs", num_envs=2, progress=False))
+    assert r.stages[0].method == "RL" and r.stages[0].control_mode == "arm"
+    pool = r._reset_pool(2)
+    env = r.stage_env(0, pool, load_stage_functions(r.generate_code(0, None)))
+    assert isinstance(env.prior, PlannedApproach)
+    ro = rollout_stage(env, pool, policy=lambda obs: np.zeros((2, env.action_dim)))
+    assert ro.success.all(), ro.lengths
+    assert ro.lengths.max() < 200  # within the stage's episode

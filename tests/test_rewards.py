@@ -242,8 +242,11 @@ def test_release_success_needs_no_contact_and_the_object_resting_in_the_destinat
     env.v[2, 2] = -0.4  # world 2: still falling through the bowl
     env.cf[3, 5] = 2.0  # world 3: the palm still touches it (fingertips away)
     env.tips[:] = env.pos["apple"][:, None] + np.array([0.0, 0.0, 0.15])  # the hand is open, above
+    env.start[:] = env.pos["bowl"] + np.array([0.0, 0.0, 0.18])  # released from where the carry held it
     hist = env.run(render_success(f), steps=REST_STEPS + 2)
     first = next(t for t, (s, _) in enumerate(hist) if s[0])
     assert first == REST_STEPS - 1  # resting for REST_STEPS control steps, not at the first still instant
     assert not any(s[1] or s[2] or s[3] for s, _ in hist)
     assert not any(any(fl) for _, fl in hist)
+    env.pos["apple"][0, 2] = env.pos["bowl"][0, 2] - 0.1  # fell off the table: a failure
+    assert env.run(render_success(f))[0][1][0]

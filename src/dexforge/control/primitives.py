@@ -523,9 +523,13 @@ fail the approach (0/8 in the bench)."""
 FREE_THUMB_SHIFT = 0.03
 """Free objects: metres the palm moves away from its thumb side (palm -x), so the thumb opposes the
 object's body instead of its edge (on the bottle: the thumb on the body, not on the shoulder)."""
-FREE_GRASP = {"thumb_lead": 15, "still_joints": ("LFJ4",)}
+FREE_GRASP = {"thumb_lead": 10, "still_joints": ("LFJ4",), "close_steps": 40}
 """:class:`PrimitiveConfig` settings of free-object grasps (the priors apply them; door handles keep the
-all-at-once synergy that the cabinet chain was measured with)."""
+all-at-once synergy that the cabinet chain was measured with). ``close_steps`` 40 (2 s, thumb 10 steps ahead)
+instead of 25 (thumb 15 ahead): on randomized worlds (1.5 cm / 0.15 rad object noise, 0.015 rad robot noise)
+the faster closing knocked the bottle over or pushed it away in 8 of 16 worlds and lost the apple in 9 of 16;
+slower closing grasps 30-31 of 32 bottles. 50 steps grasped as well but the later grip left less squeeze in
+the hand when the lift stage freezes it (bottle chain 0.38 vs 0.50 at 40 steps, docs/policy.md)."""
 
 
 def finger_frame(sim) -> tuple[np.ndarray, float]:

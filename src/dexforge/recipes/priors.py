@@ -30,6 +30,10 @@ CARRY_LIFT = 0.12
 """Metres a carry stage lifts the held object before moving it."""
 CARRY_SPEED = 0.3
 """Peak arm joint speed (rad/s) while a free object is carried (lift and move segments)."""
+PRIOR_PLAN_SPEED = 1.5
+"""Peak arm joint speed (rad/s) of the planned path in :class:`PlannedApproach` (the motion-planning mode uses
+the planner's 1 rad/s; an RL episode has 200 control steps, and at 1 rad/s the bottle's plan + line ended at
+step 155-194)."""
 FREE_SQUEEZE = 0.1
 """Radians the closed-ish finger joints move further while a free object is lifted or carried (continuing
 the closing synergy instead made the thumb slide off the bottle during the lift, docs/policy.md)."""
@@ -156,7 +160,7 @@ def _single(sim, rs, f, init_q, cfg):
     cfg = cfg or P.PrimitiveConfig()
     if a == "approach":
         if rs is not None and rs.target:
-            return P.Approach(sim, cfg, goal_fn=lambda s, ids: _goals(s, ids, rs), standoff=STANDOFF)
+            return PlannedApproach(sim, rs, cfg)
         return P.Hold(sim, cfg)
     if a == "grasp":
         if f.joint is None:  # free object: thumb first, no little-finger cupping
@@ -207,7 +211,83 @@ def _goals(sim, ids: np.ndarray, rs) -> tuple[np.ndarray, np.ndarray]:
     return pos, quat
 
 
-STEPS = {"approach": 90, "grasp": 35, "lift": 70, "move": 150, "place": 150, "push": 150, "release": 35,
+class PlannedApproach(P.Primitive):
+    """Approach prior of RL stages: what the motion-planning mode does, as a prior the residual refines.
+
+    Per world, at each episode start: a collision-checked joint-space plan to the stand-off
+    (``STANDOFF`` m back from the grasp pose; one plan per distinct start state, cached), executed at the
+    control rate, ``settle`` steps, then the straight palm line into the grasp pose (``line_steps``, palm
+    tracking with an integral term). Stages whose goal is not a grasp pose plan straight to their goal. A world
+    whose plan fails falls back to :class:`~dexforge.control.primitives.Approach` (straight palm line).
+
+    Why not the straight palm line alone: from the scene's start posture the damped least-squares path to the
+    bottle's side grasp drives the arm's wrist_1 link onto the table and stalls 4.5-5 cm short of the grasp
+    pose (success needs 3 cm), on every world (docs/policy.md, ``freeze_dofs``).
+    """
+
+    uses_arm = True
+
+    def __init__(self, sim, rs, cfg=None, *, settle: int = 5, line_steps: int = 36):
+        super().__init__(sim, cfg)
+        from dataclasses import replace
+
+        self.rs, self.settle, self.line_steps = rs, int(settle), int(line_steps)
+        self.grasp = _goal_kind(rs) == "grasp"
+        n = sim.num_envs
+        self.paths: list[np.ndarray | None] = [None] * n  # per world [T, A] arm targets of its plan
+        self._cache: dict[bytes, np.ndarray | None] = {}
+        self.fallback = P.Approach(sim, self.cfg, goal_fn=lambda s, ids: _goals(s, ids, rs), standoff=STANDOFF)
+        self.line = P.Approach(sim, replace(self.cfg, move_steps=max(1, int(0.6 * line_steps)), integral=0.15))
+        self.goal = (np.zeros((n, 3)), np.zeros((n, 4)))
+
+    def _plan(self, w: int) -> np.ndarray | None:
+        from dexforge.control.motion_planning import PlannerConfig, PlanningError, plan_to_pose
+
+        sim = self.sim
+        key = np.round(np.concatenate([sim.robot_qpos[w], *[sim.object_pos(o)[w] for o in sim.object_names]]),
+                       3).tobytes()
+        if key not in self._cache:
+            if self.grasp:
+                pos, quat = P.grasp_pose(sim, w, _grasp_target(self.rs), standoff=STANDOFF)
+            else:
+                pos, quat = stage_goal(sim, w, self.rs)
+            try:
+                self._cache[key] = plan_to_pose(sim.scene, sim.world_data(w), pos, quat,
+                                                config=PlannerConfig(max_joint_speed=PRIOR_PLAN_SPEED),
+                                                target_desc=f"prior of {self.rs.name}").positions
+            except PlanningError:
+                self._cache[key] = None
+        return self._cache[key]
+
+    def _reset(self, ids):
+        self.fallback.reset(ids)
+        for w in ids:
+            self.paths[int(w)] = self._plan(int(w))
+            self.goal[0][w], self.goal[1][w] = stage_goal(self.sim, int(w), self.rs)
+
+    def _targets(self):
+        out = self.fallback.targets()  # [N, J] (worlds without a plan)
+        line_t = np.full(self.sim.num_envs, -1)  # [N] steps into the palm line (-1: not there)
+        for w, path in enumerate(self.paths):
+            if path is None:
+                continue
+            t = int(self.t[w])
+            if t < len(path) + self.settle or not self.grasp:
+                out[w] = self.start_q[w]
+                out[w, self.arm] = path[min(t, len(path) - 1)]
+            else:
+                line_t[w] = t - len(path) - self.settle
+        start = np.flatnonzero(line_t == 0)
+        if len(start):
+            self.line.reset(start)
+            self.line.set_goal(self.goal[0][start], self.goal[1][start], start)
+        rows = line_t >= 0
+        if rows.any():
+            out[rows] = self.line.targets()[rows]
+        return out
+
+
+STEPS = {"approach": 120, "grasp": 60, "lift": 70, "move": 150, "place": 150, "push": 150, "release": 35,
          "open": 140, "close": 140, "rotate": 80, "press": 70}
 """Control steps each sub-action gets in the ``no_subgoal`` schedule (scaled down to fit the episode)."""
 

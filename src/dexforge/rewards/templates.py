@@ -195,7 +195,10 @@ def _success(i: int, f: StageFacts) -> str:
                f" & (env.object_pos({o})[:, 2] - dest[:, 2] < {_dest_top(f) + RIM_CLEARANCE:.4f})\n"
                if f.dest is not None else "")
             + f"    ok = env.streak('released', free & rest) >= {REST_STEPS}\n"
-            f"    bad = bad | (env.object_pos({o})[:, 2] < env.start_object_pos({o})[:, 2] - 0.1)\n"
+            # fell below the destination's base / off the table (it drops from where the hand held it)
+            + (f"    bad = bad | (env.object_pos({o})[:, 2] < env.object_pos({f.dest!r})[:, 2] - 0.05)\n"
+               if f.dest is not None else
+               f"    bad = bad | (env.object_pos({o})[:, 2] < env.start_object_pos({o})[:, 2] - 0.3)\n")
         )
     elif a in ("open", "close"):
         lo, hi = f.joint_range or (0.0, 1.0)
