@@ -43,13 +43,18 @@ class MPCConfig:
     w_orient: float = 1.0
     """Weight of the orientation error (pen: 1 - cos of the axis angle; block: rotation angle in rad)."""
     w_pos: float = 20.0
-    """Weight of the squared object position error (pen: to the goal ball; block: drift from its start)."""
+    """Weight of the squared object position error beyond ``pos_margin`` (pen: to the goal ball centre;
+    block: drift from its start)."""
+    pos_margin: float = 0.0
+    """Position error (m) that costs nothing; the cost is w_pos * max(0, |error| - pos_margin)^2."""
     w_drop: float = 10.0
     """Penalty per step while the object is below ``drop_height`` (dropped)."""
     drop_height: float = 0.075
     """Object height (m, world z) below which it counts as dropped (pen: the env's own 0.075 bar)."""
     w_vel: float = 0.0
     """Weight of the squared object angular velocity (damps spinning past the goal)."""
+    w_success: float = 0.0
+    """Bonus (cost reduction) per step in which the env's own success test holds (rewards staying there)."""
     w_smooth: float = 0.05
     """Weight of the squared change between consecutive actions (includes the last executed action)."""
     terminal_weight: float = 4.0
@@ -71,8 +76,8 @@ def default_config(env: str) -> MPCConfig:
     if env == "pen":
         return MPCConfig()
     if env == "block":
-        return MPCConfig(n_samples=32, horizon=6, sigma=0.3, w_orient=1.0, w_pos=200.0, drop_height=0.04,
-                         w_drop=10.0, episode_steps=50)
+        return MPCConfig(n_samples=32, horizon=10, n_knots=4, sigma=0.5, w_orient=1.0, w_pos=100.0,
+                         drop_height=0.04, w_drop=10.0, episode_steps=100, plan_substeps=4)
     raise ConfigError(f"no MPC demonstrator for env '{env}'; choose pen or block", path="--env")
 
 
@@ -172,6 +177,11 @@ class SimRollout:
 
 
 # --------------------------------------------------------------------------------------------- task costs
+def _hinge(err: np.ndarray, margin: float) -> np.ndarray:
+    """Squared excess of |err| ([..., 3]) over ``margin`` -> [...]."""
+    return np.maximum(np.linalg.norm(err, axis=-1) - margin, 0.0) ** 2
+
+
 class PenCost:
     """Dense pen re-orientation cost from batched qpos: axis misalignment, distance to the goal ball, drop."""
 
@@ -213,16 +223,14 @@ class PenCost:
         lin = qvel[..., self.vadr : self.vadr + 3] @ self.body_rot.T  # [K, H, 3] world linear velocity
         return {
             "orient": 1.0 - axis @ self.goal_axis,
-            "pos": np.sum((pos - self.goal_pos) ** 2, -1),
-            "pos_ahead": np.sum((pos + self.cfg.lookahead * lin - self.goal_pos) ** 2, -1),
+            "pos": _hinge(pos - self.goal_pos, self.cfg.pos_margin),
+            "pos_ahead": _hinge(pos + self.cfg.lookahead * lin - self.goal_pos, self.cfg.pos_margin),
             "drop": (pos[..., 2] < self.cfg.drop_height).astype(float),
             "vel": np.sum(qvel[..., self.vadr + 3 : self.vadr + 6] ** 2, -1),
+            # the env's own goal test: distance < 0.075 m and axis cosine > 0.95
+            "success": ((np.linalg.norm(pos - self.goal_pos, axis=-1) < 0.075)
+                        & (axis @ self.goal_axis > 0.95)).astype(float),
         }
-
-    def success(self, qpos: np.ndarray) -> np.ndarray:
-        """The env's own goal test on batched qpos: distance < 0.075 m and axis cosine > 0.95."""
-        pos, axis = self.pose(qpos)
-        return (np.linalg.norm(pos - self.goal_pos, axis=-1) < 0.075) & (axis @ self.goal_axis > 0.95)
 
 
 class BlockCost:
@@ -238,6 +246,7 @@ class BlockCost:
         self.qadr = int(m.jnt_qposadr[jid])
         self.vadr = int(m.jnt_dofadr[jid])
         self.home = np.asarray(u.data.qpos[self.qadr : self.qadr + 3], float).copy()  # [3] start position
+        self.rot_threshold = float(u.rotation_threshold)  # the env's success bar (0.1 rad)
         self.refresh_goal(e)
 
     def refresh_goal(self, e) -> None:
@@ -253,10 +262,11 @@ class BlockCost:
         lin = qvel[..., self.vadr : self.vadr + 3]  # [K, H, 3] world linear velocity
         return {
             "orient": 2.0 * np.arccos(w),
-            "pos": np.sum((q[..., :3] - self.home) ** 2, -1),
-            "pos_ahead": np.sum((q[..., :3] + self.cfg.lookahead * lin - self.home) ** 2, -1),
+            "pos": _hinge(q[..., :3] - self.home, self.cfg.pos_margin),
+            "pos_ahead": _hinge(q[..., :3] + self.cfg.lookahead * lin - self.home, self.cfg.pos_margin),
             "drop": (q[..., 2] < self.cfg.drop_height).astype(float),
             "vel": np.sum(qvel[..., self.vadr + 3 : self.vadr + 6] ** 2, -1),
+            "success": (2.0 * np.arccos(w) < self.rot_threshold).astype(float),
         }
 
 
@@ -272,7 +282,7 @@ def sequence_cost(cost, qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray,
     per = cfg.w_orient * t["orient"] + cfg.w_pos * t["pos"]  # [K, H]
     final = cfg.w_orient * t["orient"][:, -1] + cfg.w_pos * t["pos_ahead"][:, -1]  # [K]
     total = per[:, :-1].sum(-1) + cfg.terminal_weight * final
-    total += cfg.w_drop * t["drop"].sum(-1) + cfg.w_vel * t["vel"].sum(-1)
+    total += cfg.w_drop * t["drop"].sum(-1) + cfg.w_vel * t["vel"].sum(-1) - cfg.w_success * t["success"].sum(-1)
     da = np.diff(np.concatenate([np.broadcast_to(prev_action, actions[:, :1].shape), actions], 1), axis=1)
     total += cfg.w_smooth * np.sum(da**2, axis=(1, 2))
     return total
@@ -346,11 +356,12 @@ def run_episode(env: str, e, cfg: MPCConfig, seed: int, goal_set: str = "full") 
     """One MPC episode through the env's own ``step()``; returns states [T+1, S], actions [T, A] and stats."""
     from dexforge.diffusion.envs import obs_to_state, set_goal
 
-    rng = np.random.default_rng(seed)
     e.reset(seed=seed)
-    goal = set_goal(env, e, goal_set, rng)
+    # the goal stream must differ from the env's own np_random (seeded with the same integer): a plain
+    # default_rng(seed) would redraw the block's initial yaw as its goal; [seed, 7] is what reset_episode uses
+    goal = set_goal(env, e, goal_set, np.random.default_rng([seed, 7]))
     obs = _observe(e)
-    mpc = MPPI(e, env, cfg, rng)
+    mpc = MPPI(e, env, cfg, np.random.default_rng([seed, 11]))
     states, actions, flags = [obs_to_state(env, obs)], [], []
     t0 = time.perf_counter()
     info: dict = {}
@@ -362,9 +373,10 @@ def run_episode(env: str, e, cfg: MPCConfig, seed: int, goal_set: str = "full") 
         flags.append(bool(info.get("success", info.get("is_success", False))))
         if term:
             break
+    first = next((i + 1 for i, f in enumerate(flags) if f), None)
     return {"states": np.stack(states), "actions": np.stack(actions), "success": flags[-1],
-            "success_any": any(flags), "success_steps": int(sum(flags)), "seconds": time.perf_counter() - t0,
-            "goal": goal}
+            "success_any": any(flags), "success_steps": int(sum(flags)), "first_success_step": first,
+            "seconds": time.perf_counter() - t0, "goal": goal}
 
 
 def collect_mpc_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str = "full",
@@ -398,6 +410,8 @@ def collect_mpc_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str
         "success_rate": float(np.mean([r["success"] for r in eps])),
         "success_any_rate": float(np.mean([r["success_any"] for r in eps])),
         "seconds_per_episode": float(np.mean([r["seconds"] for r in eps])),
+        "first_success_step_median": (float(np.median(firsts)) if (firsts := [r["first_success_step"] for r in eps
+                                      if r["first_success_step"] is not None]) else None),
         "episode_steps": cfg.episode_steps, "config": cfg.__dict__.copy(),
         "goals": [np.asarray(r["goal"]).tolist() for r in eps], "episode_success": [bool(r["success"]) for r in eps],
     }
