@@ -34,6 +34,7 @@ def main() -> None:
     ap.add_argument("--n-success", type=int, default=32)
     ap.add_argument("--n-success-mp", type=int, default=1000, help="N for motion_planning rows (collected)")
     ap.add_argument("--collect-batch", type=int, default=64, help="episodes per chain call when collecting")
+    ap.add_argument("--collect-seconds", type=float, default=None, help="wall-time cap of a collection")
     ap.add_argument("--randomize", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--plan-reuse", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--episodes", type=int, default=32)
@@ -76,7 +77,8 @@ def main() -> None:
                     t1 = time.perf_counter()
                     ds_id = f"bench/{key.replace('_', '-')}-mp-v0"
                     _drop_dataset(ds_id)
-                    col = r.collect(n_want, ds_id, batch=a.collect_batch, progress=True)
+                    col = r.collect(n_want, ds_id, batch=a.collect_batch, progress=True,
+                                    max_seconds=a.collect_seconds)
                     n, steps = col["episodes"], steps + col["env_steps"]
                     row.update(collect_env_steps=col["env_steps"], episodes_tried=col["episodes_tried"],
                                collect_seconds=round(time.perf_counter() - t1, 1),

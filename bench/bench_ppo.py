@@ -132,6 +132,7 @@ def main() -> None:
     head = {"task": a.task, "stage": rs.name, "control_mode": rs.control_mode, "randomization": rand,
             "train_pool": len(train_pool), "eval_pool": len(eval_pool),
             "prior_alone": f"{int(base.success.sum())}/{len(eval_pool)}", "prior_failures": _failures(env, base),
+            "prior_success_steps": round(float(base.lengths[base.success].mean()), 1) if base.success.any() else None,
             "pools_seconds": round(time.perf_counter() - t0, 1)}
     print(json.dumps(head), flush=True)
     rows = []
@@ -150,6 +151,7 @@ def main() -> None:
             hist = res.history
             row = {**{key: head[key] for key in ("task", "stage", "prior_alone")}, "budget": budget, "set": sets,
                    "after_ppo": f"{int(ro.success.sum())}/{len(eval_pool)}", "failures": _failures(env, ro),
+                   "success_steps": round(float(ro.lengths[ro.success].mean()), 1) if ro.success.any() else None,
                    "train_success_first_last": [h.get("rollout/success_rate") for h in (hist[:1] + hist[-1:])]
                    if hist else None,
                    "train_seconds": round(t_train, 1), "seconds": round(time.perf_counter() - t1, 1)}

@@ -400,10 +400,12 @@ class TaskRunner:
         return res
 
     def collect(self, n_success: int, dataset_id: str, *, max_episodes: int | None = None,
-                batch: int | None = None, progress: bool = False) -> dict[str, Any]:
+                batch: int | None = None, progress: bool = False,
+                max_seconds: float | None = None) -> dict[str, Any]:
         """Chain rollouts until ``n_success`` successful whole-task episodes; export them as a Minari dataset.
 
         ``batch``: episodes per chain call (default: the sim's worlds); every call starts from fresh resets.
+        ``max_seconds``: stop starting new batches after this wall time (``complete`` False if N is not met).
         """
         import gymnasium as gym
 
@@ -420,6 +422,8 @@ class TaskRunner:
 
             bar = tqdm(total=n_success, desc="collect", unit="ep")
         while len(episodes) < n_success and tried < limit:
+            if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
+                break
             res = self.chain(min(batch, limit - tried), record=True, reset_offset=COLLECT_RESET_OFFSET + tried)
             env_steps += res["env_steps"]
             tried += res["episodes"]
@@ -546,7 +550,7 @@ def run_instruction(opts: RunOptions) -> dict[str, Any]:
             import shutil
 
             shutil.rmtree(datasets_root() / ds_id)
-        res["collect"] = runner.collect(opts.collect, ds_id)
+        res["collect"] = runner.collect(opts.collect, ds_id, progress=opts.progress)
     res["seconds"] = round(time.perf_counter() - t0, 1)
     try:
         res["artifacts"] = write_run_report(out, runner, res)
