@@ -55,6 +55,9 @@ class PrimitiveConfig:
     still_joints: tuple[str, ...] = ()
     """Joint-name suffixes the grasp synergy leaves at their start value (free objects: ``LFJ4``, the little
     finger's metacarpal cupping, which otherwise reaches the object first and pushes it away)."""
+    thumb_closure: float | None = None
+    """Fraction of each thumb joint's range the closing posture uses (None: ``closure``). Below ``closure``
+    the thumb opposes without pushing a free object off the palm."""
     integral: float = 0.0
     """Integral gain of the palm tracking (per control step, on the joint-space step): removes the steady
     error a P step on the measured joints leaves against gravity sag (~2 cm on a sideways-reaching UR10e);
@@ -290,6 +293,11 @@ class Grasp(Primitive):
 
     def _reset(self, ids):
         full = closing_posture(self.sim, self.point_fn(self.sim), self.cfg.closure, self.cfg.still_joints)
+        tc = self.cfg.thumb_closure
+        if tc is not None and self.cfg.closure > 0:  # the thumb goes tc / closure of the fingers' way
+            th = self.hand[self.thumb]
+            q0 = self.sim.robot_qpos_target[:, th]
+            full[:, th] = q0 + (tc / self.cfg.closure) * (full[:, th] - q0)
         self.closed[ids] = full[ids]
 
     def _targets(self):
@@ -523,13 +531,14 @@ fail the approach (0/8 in the bench)."""
 FREE_THUMB_SHIFT = 0.03
 """Free objects: metres the palm moves away from its thumb side (palm -x), so the thumb opposes the
 object's body instead of its edge (on the bottle: the thumb on the body, not on the shoulder)."""
-FREE_GRASP = {"thumb_lead": 10, "still_joints": ("LFJ4",), "close_steps": 40}
+FREE_GRASP = {"thumb_lead": 10, "still_joints": ("LFJ4",), "close_steps": 40, "thumb_closure": 0.65}
 """:class:`PrimitiveConfig` settings of free-object grasps (the priors apply them; door handles keep the
-all-at-once synergy that the cabinet chain was measured with). ``close_steps`` 40 (2 s, thumb 10 steps ahead)
-instead of 25 (thumb 15 ahead): on randomized worlds (1.5 cm / 0.15 rad object noise, 0.015 rad robot noise)
-the faster closing knocked the bottle over or pushed it away in 8 of 16 worlds and lost the apple in 9 of 16;
-slower closing grasps 30-31 of 32 bottles. 50 steps grasped as well but the later grip left less squeeze in
-the hand when the lift stage freezes it (bottle chain 0.38 vs 0.50 at 40 steps, docs/policy.md)."""
+all-at-once synergy that the cabinet chain was measured with). Measured on randomized worlds (1.5 cm / 0.15 rad
+object noise, 0.015 rad robot noise, docs/policy.md): ``close_steps`` 40 (2 s, thumb 10 steps ahead) instead of
+25 (thumb 15 ahead): the faster closing knocked the bottle over or pushed it away in 8 of 16 worlds and lost the
+apple in 9 of 16. ``thumb_closure`` 0.65: with the thumb closing as far as the fingers it pushed the bottle off
+the palm (6.5 vs 5.3 cm out, leaning 13-15 deg, thumb 17 N vs fingers 6 N) and the bottle tipped out of the
+frozen hand at the lift (bottle chain 16/32); at 0.65 27/32 (0.5: 19/32)."""
 
 
 def finger_frame(sim) -> tuple[np.ndarray, float]:
