@@ -72,6 +72,14 @@ def test_free_object_grasp_prior_closes_the_thumb_first(bottle_task):
     assert moved[g.thumb].any() and not moved[~g.thumb].any()  # only the thumb moves in the first step
     lf4 = [i for i, j in enumerate(g.hand) if r.sim.layout.robot_joints[j].endswith("LFJ4")]
     assert np.allclose(g.closed[0, g.hand[lf4]], q0[0, g.hand[lf4]])  # no little-finger cupping
+    # the thumb closes only thumb_closure / closure of the synergy's way (all the way pushed the bottle off the palm)
+    full = P.closing_posture(r.sim, g.point_fn(r.sim), g.cfg.closure, g.cfg.still_joints)  # [1, J]
+    th = g.hand[g.thumb]
+    ratio = g.cfg.thumb_closure / g.cfg.closure
+    assert 0.0 < ratio < 1.0 and g.cfg.close_steps >= 40
+    assert np.allclose(g.closed[0, th] - q0[0, th], ratio * (full[0, th] - q0[0, th]))
+    fingers = g.hand[~g.thumb]
+    assert np.allclose(g.closed[0, fingers], full[0, fingers])
 
 
 def test_freeze_dofs_approach_prior_reaches_the_grasp_pose(bottle_task):
