@@ -36,6 +36,9 @@ class MPCConfig:
     """MPPI updates before the first action of an episode (the plan starts cold)."""
     sigma: float = 0.25
     """Std of the action perturbation, in env action units ([-1, 1] spans the actuator range)."""
+    hold_sigma_scale: float = 1.0
+    """Multiplier on ``sigma`` while the env's success test holds at the current state (finer search
+    when holding the goal)."""
     n_knots: int = 3
     """Perturbations are drawn at this many knots over the horizon and linearly interpolated (smooth noise)."""
     temperature: float = 0.1
@@ -74,7 +77,8 @@ class MPCConfig:
 def default_config(env: str) -> MPCConfig:
     """Tuned defaults for ``env`` ("pen" or "block")."""
     if env == "pen":
-        return MPCConfig()
+        return MPCConfig(n_samples=32, horizon=30, n_knots=4, sigma=0.25, w_orient=1.0, w_pos=50.0, lookahead=0.2,
+                         w_success=3.0, hold_sigma_scale=0.3, episode_steps=100, plan_substeps=1)
     if env == "block":
         return MPCConfig(n_samples=32, horizon=10, n_knots=4, sigma=0.5, w_orient=1.0, w_pos=100.0,
                          drop_height=0.04, w_drop=10.0, episode_steps=100, plan_substeps=4)
@@ -305,13 +309,14 @@ class MPPI:
         self.prev = self.sim.current_action()  # [A]
         self.plan = np.tile(self.prev, (self.cfg.horizon, 1))  # [H, A]
         self._started = False
+        self._sigma_scale = 1.0
         self.last_costs: np.ndarray | None = None
 
     def _noise(self) -> np.ndarray:
         """Smooth perturbations [K, H, A] (sample 0 is zero)."""
         c = self.cfg
         n = max(2, min(c.n_knots, c.horizon))
-        knots = self.rng.standard_normal((c.n_samples, n, self.A)) * c.sigma  # [K, n, A]
+        knots = self.rng.standard_normal((c.n_samples, n, self.A)) * (c.sigma * self._sigma_scale)  # [K, n, A]
         x = np.linspace(0.0, n - 1.0, c.horizon)
         i0 = np.minimum(np.floor(x).astype(int), n - 2)
         f = (x - i0)[None, :, None]
@@ -336,6 +341,9 @@ class MPPI:
     def act(self) -> np.ndarray:
         """Plan, return the first action [A] and shift the plan (warm start for the next step)."""
         n = self.cfg.iterations if self._started else max(self.cfg.iterations, self.cfg.first_iterations)
+        d = self.sim.u.data
+        now = self.cost.step_terms(d.qpos[None, None].copy(), d.qvel[None, None].copy())  # [1, 1] terms
+        self._sigma_scale = self.cfg.hold_sigma_scale if now["success"][0, 0] > 0 else 1.0
         for _ in range(n):
             self.improve()
         self._started = True
