@@ -115,3 +115,7 @@ def test_bad_arguments_raise_config_errors():
         M.collect_pen_demos(0)
     with pytest.raises(ConfigError):
         M.collect_block_demos(1, goal_set="left")
+    with pytest.raises(ConfigError):
+        M.MPCConfig(n_samples=1)
+    with pytest.raises(ConfigError):
+        M.MPCConfig(sigma=0.0)

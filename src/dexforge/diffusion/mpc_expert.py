@@ -61,17 +61,24 @@ class MPCConfig:
     w_smooth: float = 0.05
     """Weight of the squared change between consecutive actions (includes the last executed action)."""
     terminal_weight: float = 4.0
-    """Extra multiplier on the final step's orientation and position cost."""
+    """Multiplier on the final step's orientation and (``lookahead``-extrapolated) position cost."""
     lookahead: float = 0.0
     """Seconds of constant-velocity extrapolation of the object position in the final step's position cost
     (sees a slide off the hand coming beyond the horizon)."""
     episode_steps: int = 100
-    """Env steps per recorded episode (pen: D4RL's 100; block: the env's registered 50)."""
+    """Env steps per recorded episode (pen: D4RL's 100; block: 100, twice the env's registered 50)."""
     n_threads: int = 1
     """Threads for ``mujoco.rollout`` (1 is fastest on 2 shared cores; more helps on an idle machine)."""
     plan_substeps: int | None = None
     """Physics steps per env step inside the planner's model copy (the timestep grows to keep an env step's
     duration); None = the env's own frame skip and timestep. Execution always uses the real env."""
+
+    def __post_init__(self):
+        if self.n_samples < 2 or self.horizon < 1 or self.iterations < 1 or self.episode_steps < 1:
+            raise ConfigError("MPCConfig needs n_samples >= 2 and horizon, iterations, episode_steps >= 1",
+                              path="mpc")
+        if self.sigma <= 0 or self.temperature <= 0:
+            raise ConfigError("MPCConfig sigma and temperature must be > 0", path="mpc")
 
 
 def default_config(env: str) -> MPCConfig:
