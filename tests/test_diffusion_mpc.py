@@ -93,7 +93,7 @@ def test_tiny_collection_shapes(env):
     assert np.all(np.isfinite(ds.states)) and np.all(np.isfinite(ds.actions))
     assert np.all(np.abs(ds.actions) <= 1.0)
     assert stats["attempts"] == stats["kept"] == 2 and 0.0 <= stats["success_rate"] <= 1.0
-    assert stats["seconds_per_episode"] > 0
+    assert stats["seconds_per_episode"] > 0 and stats["cpu_seconds_per_episode"] > 0
 
 
 def test_train_half_goals_lie_in_the_training_half():

@@ -378,7 +378,7 @@ def run_episode(env: str, e, cfg: MPCConfig, seed: int, goal_set: str = "full") 
     obs = _observe(e)
     mpc = MPPI(e, env, cfg, np.random.default_rng([seed, 11]))
     states, actions, flags = [obs_to_state(env, obs)], [], []
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     info: dict = {}
     for _ in range(cfg.episode_steps):
         a = mpc.act()
@@ -391,7 +391,7 @@ def run_episode(env: str, e, cfg: MPCConfig, seed: int, goal_set: str = "full") 
     first = next((i + 1 for i, f in enumerate(flags) if f), None)
     return {"states": np.stack(states), "actions": np.stack(actions), "success": flags[-1],
             "success_any": any(flags), "success_steps": int(sum(flags)), "first_success_step": first,
-            "seconds": time.perf_counter() - t0, "goal": goal}
+            "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0, "goal": goal}
 
 
 def collect_mpc_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str = "full",
@@ -425,6 +425,7 @@ def collect_mpc_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str
         "success_rate": float(np.mean([r["success"] for r in eps])),
         "success_any_rate": float(np.mean([r["success_any"] for r in eps])),
         "seconds_per_episode": float(np.mean([r["seconds"] for r in eps])),
+        "cpu_seconds_per_episode": float(np.mean([r["cpu_seconds"] for r in eps])),
         "first_success_step_median": (float(np.median(firsts)) if (firsts := [r["first_success_step"] for r in eps
                                       if r["first_success_step"] is not None]) else None),
         "episode_steps": cfg.episode_steps, "config": cfg.__dict__.copy(),
