@@ -242,7 +242,7 @@ def _pad(S, A, L, ok, env: str, source: str):
 
 
 def _collect(env: str, make_policy, n_episodes: int, seed: int, goal_set: str, keep_failures: bool,
-             episode_steps: int, success_fn):
+             episode_steps: int, success_fn, hint: str = "rerun with more --episodes or --keep-failures"):
     from dexforge.diffusion.envs import make_env, obs_to_state, set_goal
 
     e = make_env(env, max_episode_steps=episode_steps)
@@ -271,7 +271,7 @@ def _collect(env: str, make_policy, n_episodes: int, seed: int, goal_set: str, k
     e.close()
     if not S:
         raise DexforgeError(f"the scripted {env} controller produced no successful demonstration in {n_episodes} "
-                            "episodes; rerun with more --episodes or --keep-failures")
+                            f"episodes; {hint}")
     stats = {"attempts": n_episodes, "kept": len(S), "success_rate": float(np.mean(flags)), "goal_set": goal_set,
              "source": "scripted"}
     return _pad(S, A, L, ok, env=env, source="scripted"), stats
@@ -302,4 +302,6 @@ def collect_hammer_demos(n_episodes: int = 100, *, seed: int = 0, goal_set: str 
         return HammerScript(e, HammerScriptConfig(noise=noise, rate=float(rng.uniform(0.025, 0.035))), rng)
 
     return _collect("hammer", make, n_episodes, seed, goal_set, keep_failures, episode_steps,
-                    lambda e, info: info.get("success", False))
+                    lambda e, info: info.get("success", False),
+                    hint="it does not succeed yet (docs/diffusion.md); pass --minari with a local D4RL hammer "
+                         "dataset, or --keep-failures for unsuccessful episodes")
