@@ -181,6 +181,22 @@ def test_plans_repeat_within_a_process():
     np.testing.assert_allclose(first.positions, again.positions, atol=1e-9)
 
 
+def test_plans_are_executable_for_every_seed():
+    """Simplification counts rounds (no wall-clock budget) and keeps only paths whose time-sampled trajectory
+    passes the fine collision check: every seed plans, twice identically, and its trajectory is free."""
+    built = _wall_scene()
+    data = built.make_data()
+    arm = built.robot.group_index["arm"]
+    checker = CollisionChecker(built, arm, data.qpos)
+    target = {"object": "apple", "offset": [0, 0, 0.12], "approach": "top"}
+    for seed in range(4):
+        cfg = PlannerConfig(time_limit=5.0, seed=seed)
+        plan = plan_stage(built, data, target, config=cfg)
+        assert checker.path_valid(np.concatenate([plan.waypoints[:1], plan.positions]), cfg.check_step)
+        again = plan_stage(built, data, target, config=cfg)
+        np.testing.assert_array_equal(plan.waypoints, again.waypoints)
+
+
 def test_no_plan_in_time_is_a_recorded_failure():
     built = _wall_scene()
     data = built.make_data()

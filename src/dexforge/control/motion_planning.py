@@ -76,8 +76,11 @@ class PlannerConfig:
     """OMPL geometric planner class."""
     time_limit: float = 5.0
     """Planning time budget (s) before :class:`PlanningError` (``no_plan``)."""
-    simplify_time: float = 0.2
-    """Time (s) for OMPL's path simplification (shortcutting + smoothing)."""
+    simplify_rounds: int = 4
+    """Rounds of OMPL path simplification (vertex reduction, close-vertex collapse, partial shortcuts); a
+    round count, not a time budget, so a seeded plan is the same path however loaded the CPU is."""
+    plan_attempts: int = 3
+    """Plans tried when a simplified path fails the finer collision check of its trajectory."""
     check_step: float = 0.02
     """Joint-space resolution (rad, max-norm) at which motions are collision-checked."""
     range: float | None = None
@@ -320,7 +323,7 @@ def _seed_ompl(ou, seed: int | None) -> None:
 
 
 def _ompl_plan(start: np.ndarray, goal: np.ndarray, bounds: np.ndarray, checker: CollisionChecker,
-               cfg: PlannerConfig) -> np.ndarray | None:
+               cfg: PlannerConfig, dt: float) -> np.ndarray | None:
     """OMPL geometric plan from start [A] to goal [A]; returns the simplified waypoints [K, A] or None."""
     ob = require("ompl.base", "planning")
     og = require("ompl.geometric", "planning")
@@ -350,12 +353,45 @@ def _ompl_plan(start: np.ndarray, goal: np.ndarray, bounds: np.ndarray, checker:
     if cfg.range is not None and hasattr(planner, "setRange"):
         planner.setRange(float(cfg.range))
     ss.setPlanner(planner)
-    status = ss.solve(float(cfg.time_limit))
-    if not bool(status) or not ss.haveExactSolutionPath():
-        return None
-    ss.simplifySolution(float(cfg.simplify_time))
-    path = ss.getSolutionPath()
-    return np.array([[path.getState(k)[i] for i in range(dim)] for k in range(path.getStateCount())])
+
+    def executable(w: np.ndarray) -> bool:  # the segments and the sampled trajectory (which cuts corners)
+        return checker.path_valid(w, step=cfg.check_step) and checker.path_valid(
+            np.concatenate([w[:1], time_parameterize(w, dt, cfg.max_joint_speed)]), cfg.check_step)
+
+    for _ in range(max(int(cfg.plan_attempts), 1)):
+        status = ss.solve(float(cfg.time_limit))
+        if not bool(status) or not ss.haveExactSolutionPath():
+            return None
+        waypoints = _simplify(og.PathSimplifier(si), ss.getSolutionPath(), dim, cfg.simplify_rounds, executable)
+        if waypoints is not None:
+            return waypoints
+        ss.clear()  # the path grazes an obstacle between OMPL's samples: plan again (same RNG stream)
+    return None
+
+
+def _simplify(simplifier, path, dim: int, rounds: int, valid) -> np.ndarray | None:
+    """Deterministic simplification: up to ``rounds`` passes; the last waypoints [K, A] that pass ``valid``
+    (None when none does).
+
+    OMPL's ``simplifySolution(t)`` loops until a wall-clock budget runs out, so under CPU load it stops at
+    other iterations and returns other paths for the same seed; counting rounds keeps plans reproducible.
+    ``valid`` is our finer check (segments and the time-sampled trajectory), stricter than OMPL's."""
+
+    def waypoints() -> np.ndarray:
+        return np.array([[path.getState(k)[i] for i in range(dim)] for k in range(path.getStateCount())])
+
+    w = waypoints()
+    best = w if valid(w) else None
+    for _ in range(max(int(rounds), 0)):
+        changed = simplifier.reduceVertices(path)
+        changed = simplifier.collapseCloseVertices(path) or changed
+        changed = simplifier.partialShortcutPath(path) or changed
+        if not changed:
+            break
+        w = waypoints()
+        if valid(w):
+            best = w
+    return best
 
 
 def time_parameterize(waypoints: np.ndarray, dt: float, max_speed: float) -> np.ndarray:
@@ -426,16 +462,16 @@ def plan_to_pose(
     goal = np.clip(ik.q, bounds[:, 0], bounds[:, 1])
     checks0 = checker.n_checks
     waypoints = None
+    dt = built.frame_skip * float(built.model.opt.timestep)
     planner = cfg.planner
     if cfg.try_direct and checker.path_valid(np.stack([start, goal]), cfg.check_step):
         waypoints, planner = np.stack([start, goal]), "direct"
     else:
-        waypoints = _ompl_plan(start, goal, bounds, checker, cfg)
+        waypoints = _ompl_plan(start, goal, bounds, checker, cfg, dt)
         if waypoints is None:
             raise PlanningError(f"no collision-free path to {desc} found within {cfg.time_limit:.1f} s "
                                 f"({cfg.planner}); raise PlannerConfig.time_limit or clear the way",
                                 reason="no_plan", target=desc)
-    dt = built.frame_skip * float(built.model.opt.timestep)
     positions = time_parameterize(waypoints, dt, cfg.max_joint_speed)  # [T, A]
     if not checker.path_valid(np.concatenate([start[None], positions]), cfg.check_step):
         raise PlanningError(f"the parameterised path to {desc} collides; lower PlannerConfig.check_step",
