@@ -36,6 +36,13 @@ class StageRollout:
         return float(self.success.mean()) if len(self.success) else 0.0
 
 
+PLAN_TIME_LIMIT = 15.0
+"""Wall-clock budget (s) of one OMPL plan in MP stages. OMPL's limit is wall time: on the 2-core CPU shared with
+~15 runnable jobs the cabinet stand-off plan got 0.75 s of CPU in 14 s wall and failed at the default 5 s (it
+needs ~0.9 s of CPU); the planner returns as soon as it has a path, so only impossible plans pay the full
+budget (and with plan reuse, fresh plans are rare)."""
+
+
 def zero_policy(action_dim: int) -> Callable[[np.ndarray], np.ndarray]:
     """A policy returning action 0 [N, A] for every observation: with a primitive prior, the prior alone."""
 
@@ -189,7 +196,9 @@ def _run_plans(stage: StageEnv, target, record: bool, bufs, k: int, settle_steps
                 try:
                     pos, quat = seg.goal(sim, int(w))
                     speed = getattr(seg, "max_joint_speed", None)
-                    pcfg = PlannerConfig() if speed is None else PlannerConfig(max_joint_speed=float(speed))
+                    pcfg = PlannerConfig(time_limit=PLAN_TIME_LIMIT)
+                    if speed is not None:
+                        pcfg.max_joint_speed = float(speed)
                     plan_fn = plan_to_pose if lib is None else lib.plan
                     cache[key] = plan_fn(sim.scene, sim.world_data(int(w)), pos, quat,
                                          ignore_objects=seg.ignore_objects, target_desc=desc, config=pcfg)

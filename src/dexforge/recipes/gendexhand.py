@@ -187,7 +187,9 @@ class TaskRunner:
         self.stages = mode_stages(self.cfg, self.opts.mode, self.sim)
         self._client = client
         self.init_state = self.sim.get_state()[:1].copy()  # [1, S] (scene reset; randomised per world on reset)
-        self.init_q = self.sim.robot_qpos_target[0].copy()  # [J] initial joint targets (open hand)
+        lay = self.sim.layout
+        # [J] nominal initial joint targets (the open hand of `release`), without world 0's reset jitter
+        self.init_q = np.clip(lay.init_qpos[lay.qpos_adr], lay.joint_range[:, 0], lay.joint_range[:, 1])
         self.plan_libraries: dict[int, dict[str, Any]] = {}
         """Per MP stage: its segments' :class:`~dexforge.learn.plan_reuse.PlanLibrary` (kept across calls)."""
 
@@ -208,9 +210,9 @@ class TaskRunner:
         self.sim.set_control_mode(rs.control_mode, action_type=_action_type(rs, self.opts, self.sim))
         if fns is None:
             fns = load_stage_functions(self.load_code(k), self.opts.weights.get(rs.name))
-        if pool is None and rs.target:
-            self.sim.reset()
-            pool = self.sim.get_state()[:1]
+        if pool is None and rs.target:  # a first stage with a target: a pool of randomized resets (each with
+            # its own target pose), so PPO sees as many worlds as the training pool has
+            pool = self._reset_pool(max(self.opts.pool_episodes, self.sim.num_envs))
         targets = _targets_for_pool(self.sim, rs, pool) if (pool is not None and rs.target) else None
         prior = self.primitive_for(k) if (rs.method == "RL" and self.opts.prior) else None
         return StageEnv(self.sim, fns, control_mode=rs.control_mode, episode_steps=rs.episode_steps,
