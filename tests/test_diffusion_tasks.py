@@ -196,3 +196,39 @@ def test_tiny_train_and_eval_non_door_tasks(tmp_path, env, task, methods):
         assert all(np.isfinite(out["final_goal_values"]))
     res = r.invoke(app, ["diffuse", "eval", str(run), "--task", "door-open-30", "--seeds", "1", "--json"])
     assert res.exit_code != 0 and "trained on" in str(res.exception)  # a relocate/hammer run cannot evaluate door
+
+
+@pytest.mark.parametrize("env,goal,kind,expect", [
+    ("pen", [0.0, 0.6, 0.8], "vector", [0.0, 0.6, 0.8]),
+    ("relocate", [0.0, 0.0, 0.0], "vector", [0.0, 0.0, 0.0]),
+    ("block", 1.2, "yaw", [math.cos(0.6), 0.0, 0.0, math.sin(0.6)]),
+    ("hammer", 0.045, "vector", [0.045]),
+])
+def test_model_written_guidance_takes_vector_and_yaw_goals(env, goal, kind, expect):
+    """The generated guidance code sees ctx['goal'] [B, K] matching its object_idx entries for every env."""
+    import torch
+
+    from dexforge.diffusion.codegen import generate_guidance, goal_entries
+    from dexforge.diffusion.envs import LAYOUTS
+    from dexforge.fm import get_client
+
+    k = len(LAYOUTS[env].goal_idx)
+    pctx = {"goal": goal if kind == "yaw" or isinstance(goal, float) else torch.tensor(goal), "goal_kind": kind}
+    np.testing.assert_allclose(goal_entries(pctx, k)[0].numpy(), expect, atol=1e-6)
+    from dexforge.diffusion.envs import TASKS
+
+    task = next(t for t in TASKS.values() if t.env == env)
+    A = 20
+    gen = generate_guidance(get_client("heuristic"), task, action_dim=A)
+    assert "def guidance_energy" in gen.code
+    S = LAYOUTS[env].dim
+    states = torch.randn(2, 8, S, requires_grad=True)
+    actions = torch.randn(2, 8, A) * 0.2
+
+    class W:
+        delta1 = 0.06
+
+    e = gen.fn({"states": states, "actions": actions}, {**pctx, "weights": W()})
+    assert e.shape == (2,) and torch.all(torch.isfinite(e))
+    (g,) = torch.autograd.grad(e.sum(), [states])
+    assert g[..., list(LAYOUTS[env].goal_idx)].abs().sum() > 0  # the goal entries are pulled

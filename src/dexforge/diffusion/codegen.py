@@ -46,10 +46,20 @@ def traj_layout(env: str, action_dim: int) -> dict:
     return lay
 
 
-def describe_layout(lay: dict) -> str:
+GOAL_ENTRIES = {
+    "door": "door hinge angle (rad); ctx['goal'] [B, 1] is the target angle",
+    "hammer": "nail depth (m); ctx['goal'] [B, 1] is the target depth",
+    "pen": "pen axis unit vector x,y,z; ctx['goal'] [B, 3] is the desired axis",
+    "relocate": "ball minus target position x,y,z (m); ctx['goal'] [B, 3] is zero",
+    "block": "block orientation quaternion w,x,y,z; ctx['goal'] [B, 4] is the goal-yaw quaternion",
+}
+"""What the ``object_idx`` entries and ``ctx['goal']`` hold, per env (told to the model)."""
+
+
+def describe_layout(lay: dict, env: str = "door") -> str:
     names = {"action_idx": "actions (normalized joint targets)", "hand_idx": "palm position x,y,z (m)",
-             "contact_idx": "object contact point x,y,z (m)", "object_idx": "goal quantity (door hinge, rad)",
-             "state_idx": "other object state (latch angle)"}
+             "contact_idx": "object contact point x,y,z (m)", "object_idx": "goal quantity: " + GOAL_ENTRIES[env],
+             "state_idx": "other object state entries"}
     return "\n".join(f"- {k} = {v}: {names.get(k, k)}" for k, v in lay.items())
 
 
@@ -62,13 +72,27 @@ def generate_guidance(client, task: TaskSpec, action_dim: int, max_attempts: int
     lay = traj_layout(task.env, action_dim)
     structure = "contact" if LAYOUTS[task.env].palm is not None else "inhand"
     spec = {"task": task.name, "structure": structure, "goal": task.goal, "weights": weights or {}}
-    stage1 = client.ask("guidance_template", {"environment": ENV_DESCRIPTIONS[task.env] + "\n" + describe_layout(lay),
+    stage1 = client.ask("guidance_template", {"environment": ENV_DESCRIPTIONS[task.env] + "\n" + describe_layout(lay, task.env),
                                               "task_instruction": task.notes or task.name}, context=spec)
-    code = ask_code(client, "guidance_code", {"task_prompt": stage1.text, "state_layout": describe_layout(lay),
+    code = ask_code(client, "guidance_code", {"task_prompt": stage1.text, "state_layout": describe_layout(lay, task.env),
                                               "ctx_keys": ", ".join(sorted(lay) + ["goal", "threshold", "horizon", "dynamics_energy"])},
                     validate=lambda c: accept_program(c, "guidance"), max_attempts=max_attempts, context=spec)
     energy = compile_program(code, "guidance")
     return GeneratedGuidance(code=code, task_prompt=stage1.text, fn=make_adapter(energy, lay))
+
+
+def goal_entries(pctx: dict, k: int) -> torch.Tensor:
+    """The planner goal as values of the ``k`` object_idx entries [1, k]: a scalar goal is repeated, a
+    vector goal kept, a yaw goal (block) turned into its z-rotation quaternion (w, x, y, z)."""
+    g = torch.as_tensor(pctx["goal"], dtype=torch.float32).reshape(-1)
+    if pctx.get("goal_kind") == "yaw":
+        half = g[0] / 2
+        g = torch.stack([torch.cos(half), torch.zeros(()), torch.zeros(()), torch.sin(half)])
+    if g.numel() == 1:
+        g = g.expand(k)
+    if g.numel() != k:
+        raise ValueError(f"goal has {g.numel()} values for {k} goal entries")
+    return g[None]
 
 
 def make_adapter(energy, lay: dict):
@@ -80,7 +104,7 @@ def make_adapter(energy, lay: dict):
         B = x.shape[0]
         ad = a.shape[-1]
         ctx = dict(lay)
-        ctx["goal"] = torch.full((B, len(lay["object_idx"])), float(pctx["goal"]))
+        ctx["goal"] = goal_entries(pctx, len(lay["object_idx"])).expand(B, -1).clone()  # [B, K]
         ctx["threshold"] = float(pctx["weights"].delta1)
         ctx["horizon"] = x.shape[1]
         dyn, std = pctx.get("dynamics"), pctx.get("state_std")
