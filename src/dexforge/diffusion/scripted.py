@@ -84,7 +84,6 @@ class DoorScript:
         self.phase_t = 0  # steps spent in the current phase
         self.ref: float | None = None  # hinge reference angle of the pull
 
-
     # -- geometry ---------------------------------------------------------------------------------
     def _ik(self, target: np.ndarray, iters: int = 12) -> np.ndarray:
         """Arm joint targets (ARTz, ARRx, ARRy) putting the grasp site at ``target`` [3]."""
