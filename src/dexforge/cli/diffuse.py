@@ -15,7 +15,8 @@ def register(app: typer.Typer) -> None:
     @sub.command("demos")
     def demos(env: str = typer.Option("door", help="door|hammer|pen|relocate|block"),
               out: Path = typer.Option(..., help="output directory (demos.npz, metrics.json)"),
-              episodes: int = typer.Option(100, help="scripted episodes to run"),
+              episodes: int = typer.Option(0, help="demonstrator episodes to attempt (0 = the env's default: "
+                                                   "door 250, hammer/relocate 100, pen 30, block 20)"),
               seed: int = typer.Option(0),
               keep_failures: bool = typer.Option(False, help="keep unsuccessful episodes too"),
               goals: str = typer.Option("full", help="goal set: full | train-half (the half a *-half task trains on)"),
@@ -25,10 +26,11 @@ def register(app: typer.Typer) -> None:
         scripted grasp-and-carry; pen, block: sampling MPC; hammer: no working demonstrator, use --minari)."""
         from dexforge.cli._common import echo_json
         from dexforge.diffusion.data import load_minari
-        from dexforge.diffusion.demos import collect_demos
+        from dexforge.diffusion.demos import DEFAULT_EPISODES, collect_demos
         from dexforge.utils.io import atomic_write_json
 
         t0 = time.time()
+        episodes = episodes or DEFAULT_EPISODES.get(env, 100)
         if minari:
             ds = load_minari(minari, env)
             stats = {"source": ds.source, "episodes": len(ds.lengths)}
