@@ -291,3 +291,35 @@ def test_epsilon_prediction_and_time_cap(demos):
     assert acts.shape == (8, 28) and np.all(np.isfinite(acts)) and np.all(np.isfinite(pred))
     with pytest.raises(ValueError):
         train_all(ds, TrainConfig(prediction="v", methods=("joint",), dyn_steps=1), log=lambda m: None)
+
+
+def test_guidance_step_block_norm_gives_unit_rms_per_block():
+    from dexforge.diffusion.planner import guidance_step
+
+    g = torch.randn(2, 8, 10)
+    g[..., :4] *= 1e-3  # actions get almost no gradient (the state terms dominate)
+    whole = guidance_step(g)
+    per = guidance_step(g, split=4)
+    rms = lambda x: x.flatten(1).pow(2).mean(1).sqrt()  # noqa: E731
+    assert torch.allclose(rms(whole), torch.ones(2), atol=1e-5)
+    assert torch.allclose(rms(per[..., :4]), torch.ones(2), atol=1e-5)
+    assert torch.allclose(rms(per[..., 4:]), torch.ones(2), atol=1e-5)
+    assert rms(whole[..., :4]).max() < 0.01  # without the split the actions hardly move
+
+
+def test_rollout_energy_sends_the_goal_gradient_to_the_actions(bundle):
+    """With the dynamics weight 0, the plain energy's gradient never reaches the actions; scored on a learned
+    dynamics rollout, the goal term moves them."""
+    p = Planner(bundle, "ours", cfg=PlanConfig(rollout_steps=4))
+    ctx = p.context(get_task("door-open-30"))
+    ctx["weights"] = G.GuidanceWeights(dyn=0.0)
+    s = _rand_states(B=2)
+    s[..., 29:32] = s[..., 32:35]  # palm on the handle: the post-contact goal phase
+    a = (torch.randn(2, 8, 28) * 0.2).requires_grad_(True)
+    plain = G.contact_guidance({"states": s, "actions": a}, ctx)
+    g_plain = torch.autograd.grad(plain.sum(), a, allow_unused=True)[0] if plain.requires_grad else None
+    assert g_plain is None or g_plain.abs().sum() == 0
+    e = p.energy_fn()({"states": s, "actions": a}, ctx)
+    (ga,) = torch.autograd.grad(e.sum(), a)
+    assert e.shape == (2,) and torch.all(torch.isfinite(e))
+    assert ga[:, :4].abs().sum() > 0 and ga[:, 4:].abs().sum() == 0  # only the rolled-out actions

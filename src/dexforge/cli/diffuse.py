@@ -82,6 +82,9 @@ def register(app: typer.Typer) -> None:
                      guidance: str = typer.Option("hand", help="hand|model (model-written through fm + sandbox)"),
                      llm: str = typer.Option("", help="fm backend spec for --guidance model"),
                      max_steps: int = typer.Option(0, help="cap the episode length (0: the task's 200 steps)"),
+                     guide_scale: float = typer.Option(0.1, help="guidance step (per-entry RMS, normalized units)"),
+                     block_norm: bool = typer.Option(False, help="normalize the guidance step per action/state block"),
+                     rollout_steps: int = typer.Option(0, help="ours: score the energy on a k-step dynamics rollout"),
                      json_out: bool = typer.Option(False, "--json")):
         """Receding-horizon evaluation; prints {task, method, success_rate, ghost_l2, control_hz, episodes}."""
         t0 = time.time()
@@ -96,7 +99,8 @@ def register(app: typer.Typer) -> None:
             import dataclasses
 
             spec = dataclasses.replace(spec, episode_steps=max_steps)
-        planner = Planner.from_run(run, method, cfg=PlanConfig(scheduler=scheduler, steps=steps))
+        planner = Planner.from_run(run, method, cfg=PlanConfig(scheduler=scheduler, steps=steps, guide_scale=guide_scale,
+                                                                 block_norm=block_norm, rollout_steps=rollout_steps))
         if guidance == "model" and method == "ours":
             from dexforge.diffusion.codegen import generate_guidance
             from dexforge.fm import get_client

@@ -128,3 +128,21 @@ def naive_goal_guidance(traj: dict, ctx: dict) -> torch.Tensor:
     """Diffuser-style goal guidance: pull the object state to the goal at every step (no contact logic)."""
     return ctx["weights"].succ * e_succ(traj["states"], ctx["goal_idx"], ctx["goal"],
                                         kind=ctx.get("goal_kind", "vector"))
+
+
+def rollout_energy(base, k: int):
+    """Wrap ``base(traj, ctx)`` so it scores the states of a learned-dynamics rollout of the first ``k``
+    planned actions from s_0 ([B, k+1, S]); the energy's gradient then reaches the actions through T(s, a)
+    for every term, not only through the dynamics-consistency term."""
+
+    def energy(traj: dict, ctx: dict) -> torch.Tensor:
+        s, a = traj["states"], traj["actions"]
+        x = s[:, 0]
+        xs = [x]
+        for t in range(min(int(k), a.shape[1] - 1)):
+            x = ctx["dynamics"](x, a[:, t])
+            xs.append(x)
+        return base({"states": torch.stack(xs, 1), "actions": None}, ctx)
+
+    return energy
+

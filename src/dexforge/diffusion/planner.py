@@ -18,6 +18,7 @@ from dexforge.diffusion.guidance import (
     contact_guidance,
     inhand_guidance,
     naive_goal_guidance,
+    rollout_energy,
 )
 from dexforge.diffusion.model import DynamicsModel, InverseDynamics, TemporalUnet
 from dexforge.diffusion.train import Normalizer, model_shapes
@@ -42,6 +43,24 @@ class PlanConfig:
     """Gradient steps on x0 per denoising step."""
     cfg_weight: float = 1.5
     """Classifier-free guidance weight ω (Decision Diffuser / Diffusion Policy)."""
+    block_norm: bool = False
+    """Joint model: normalize the guidance step separately over the action block and the state block, so
+    the actions move by ``guide_scale`` RMS even when the energy's gradient is mostly on states."""
+    rollout_steps: int = 0
+    """Ours: when > 0, evaluate the energy on a learned-dynamics rollout of the first ``rollout_steps``
+    planned actions from s_0 (instead of the planned states), so the goal term reaches the actions directly."""
+
+
+def guidance_step(g: torch.Tensor, split: int = 0) -> torch.Tensor:
+    """Unit-RMS direction of an energy gradient ``g`` [B, H, D] (per candidate); with ``split`` > 0 the first
+    ``split`` entries of the last axis (the actions) and the rest (the states) are normalized separately."""
+
+    def unit(x):
+        return x / x.flatten(1).pow(2).mean(1).sqrt().clamp(min=1e-8)[:, None, None]
+
+    if split <= 0:
+        return unit(g)
+    return torch.cat([unit(g[..., :split]), unit(g[..., split:])], -1)
 
 
 def make_scheduler(name: str, n_train: int, steps: int):
@@ -155,7 +174,10 @@ class Planner:
             if self.guidance_fn is not None:
                 return self.guidance_fn
             contact = self.layout.palm is not None or self.layout.palm_rel is not None
-            return contact_guidance if contact else inhand_guidance
+            base = contact_guidance if contact else inhand_guidance
+            if self.cfg.rollout_steps > 0 and self.kind == "joint":
+                return rollout_energy(base, self.cfg.rollout_steps)
+            return base
         if self.method == "diffuser-guided":
             return naive_goal_guidance
         return None
@@ -204,6 +226,7 @@ class Planner:
 
         x = inpaint(x)
         acp = sched.alphas_cumprod
+        split = cfg.block_norm and self.kind == "joint"
         for t in sched.timesteps:
             out = self.net(x, t, cond)
             if use_goal and cfg.cfg_weight != 1.0:
@@ -217,8 +240,7 @@ class Planner:
                         x0 = x0.detach().requires_grad_(True)
                         e = efn(self._split(x0), ctx).sum()
                         (g,) = torch.autograd.grad(e, x0)
-                        gn = g.flatten(1).pow(2).mean(1).sqrt().clamp(min=1e-8)[:, None, None]  # per-entry RMS
-                        x0 = x0 - cfg.guide_scale * g / gn
+                        x0 = x0 - cfg.guide_scale * guidance_step(g, self.ad if split else 0)
             x0 = inpaint(torch.maximum(torch.minimum(x0.detach(), self.hi), self.lo))
             x = sched.step(x0, t, x).prev_sample
             x = inpaint(x)
