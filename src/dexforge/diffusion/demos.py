@@ -19,7 +19,7 @@ GOAL_SETS = ("full", "train-half")
 
 COLLECTORS: dict[str, str] = {
     "door": "dexforge.diffusion.data:collect_door_demos",
-    "hammer": "dexforge.diffusion.scripted_adroit:collect_hammer_demos",
+    "hammer": "dexforge.diffusion.mpc_hammer:collect_hammer_demos",
     "relocate": "dexforge.diffusion.scripted_adroit:collect_relocate_demos",
     "pen": "dexforge.diffusion.mpc_expert:collect_pen_demos",
     "block": "dexforge.diffusion.mpc_expert:collect_block_demos",

@@ -31,7 +31,7 @@ class HammerCostConfig:
     """Weight of max(0, lift_height - hammer height)."""
     lift_height: float = 0.12
     """Hammer body height (m) at which the lift term vanishes."""
-    w_head: float = 1.0
+    w_head: float = 2.0
     """Weight of |head (tool site) - nail top (S_target)|, gated by the grasp (see ``gate``)."""
     w_nail: float = 10.0
     """Weight of |nail top - nail goal| (the env's goal distance)."""
@@ -39,8 +39,10 @@ class HammerCostConfig:
     """Penalty per step while the hammer body or head is below ``table_height``."""
     table_height: float = 0.04
     """Height (m) below which the hammer counts as lying on the table (the env's 0.04 m bar)."""
-    gate: float = 0.06
-    """Palm-handle distance (m) below which the head/nail terms get their full weight (smooth gate)."""
+    gate: float = 1.0
+    """Palm-handle distance (m) below which the head term gets its full weight (smooth gate; the default 1 m
+    keeps it always on: gated at 0.06 m the head term never opened where the palm stayed > 8 cm from the
+    handle; measured 3 of 9 successes gated at 0.06 m (w_head 1) vs 8 of 10 ungated (w_head 2))."""
     w_qvel: float = 0.0
     """Weight of the squared hammer velocity (calms the swing)."""
     w_success: float = 5.0
@@ -57,7 +59,7 @@ class HammerMPCConfig:
 
     mpc: MPCConfig = field(default_factory=lambda: MPCConfig(
         n_samples=32, horizon=30, n_knots=4, sigma=0.3, temperature=0.1, first_iterations=3,
-        episode_steps=200, plan_substeps=2))
+        episode_steps=100, plan_substeps=2))
     """Sampler / horizon / episode settings (the cost fields of MPCConfig are unused here)."""
     cost: HammerCostConfig = field(default_factory=HammerCostConfig)
     """Staged cost weights."""
