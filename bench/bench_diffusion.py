@@ -38,6 +38,9 @@ def main() -> None:
     ap.add_argument("--tasks", default=",".join(DOOR_TASKS))
     ap.add_argument("--steps", type=int, default=8, help="DPM-Solver++ steps")
     ap.add_argument("--samples", type=int, default=4, help="candidates per plan for guided methods")
+    ap.add_argument("--guide-scale", type=float, default=0.1, help="guidance step (PlanConfig.guide_scale)")
+    ap.add_argument("--block-norm", action="store_true", help="per action/state block guidance step")
+    ap.add_argument("--rollout-steps", type=int, default=0, help="ours: energy on a k-step dynamics rollout")
     ap.add_argument("--out", default="bench_diffusion.json")
     a = ap.parse_args()
 
@@ -52,11 +55,13 @@ def main() -> None:
     bundle = torch.load(os.path.join(a.run, "model.pt"), weights_only=False)
     res = {"cpu": cpu_name(), "cores": os.cpu_count(), "loadavg_start": os.getloadavg(), "seeds": a.seeds,
            "tries": a.tries, "scheduler": f"dpmsolver++/{a.steps}", "samples": a.samples,
+           "guide_scale": a.guide_scale, "block_norm": a.block_norm, "rollout_steps": a.rollout_steps,
            "train_config": bundle["config"], "train_stats": bundle["stats"], "cells": []}
     t0 = time.time()
     for task in a.tasks.split(","):
         for method in a.methods.split(","):
-            p = Planner(bundle, method, cfg=PlanConfig(steps=a.steps, samples=a.samples))
+            p = Planner(bundle, method, cfg=PlanConfig(steps=a.steps, samples=a.samples, guide_scale=a.guide_scale,
+                                                       block_norm=a.block_norm, rollout_steps=a.rollout_steps))
             r = evaluate(p, get_task(task), seeds=a.seeds, tries=a.tries)
             r["params"] = p.params
             res["cells"].append(r)
