@@ -16,14 +16,14 @@ def register(app: typer.Typer) -> None:
     def demos(env: str = typer.Option("door", help="door|hammer|pen|relocate|block"),
               out: Path = typer.Option(..., help="output directory (demos.npz, metrics.json)"),
               episodes: int = typer.Option(0, help="demonstrator episodes to attempt (0 = the env's default: "
-                                                   "door 250, hammer/relocate 100, pen 30, block 20)"),
+                                                   "door 250, relocate 100, pen 30, block 20, hammer 20)"),
               seed: int = typer.Option(0),
               keep_failures: bool = typer.Option(False, help="keep unsuccessful episodes too"),
               goals: str = typer.Option("full", help="goal set: full | train-half (the half a *-half task trains on)"),
               minari: str = typer.Option("", help="load a local Minari dataset id instead (e.g. D4RL/door/expert-v2)"),
               json_out: bool = typer.Option(False, "--json")):
         """Collect demonstrations for the training-distribution goals (door: scripted 90° opening; relocate:
-        scripted grasp-and-carry; pen, block: sampling MPC; hammer: no working demonstrator, use --minari)."""
+        scripted grasp-and-carry; pen, block, hammer: sampling MPC over the simulator)."""
         from dexforge.cli._common import echo_json
         from dexforge.diffusion.data import load_minari
         from dexforge.diffusion.demos import DEFAULT_EPISODES, collect_demos

@@ -26,10 +26,10 @@ COLLECTORS: dict[str, str] = {
 }
 """env key -> ``module:function`` of its demonstration collector."""
 
-DEFAULT_EPISODES: dict[str, int] = {"door": 250, "hammer": 100, "relocate": 100, "pen": 30, "block": 20}
+DEFAULT_EPISODES: dict[str, int] = {"door": 250, "hammer": 20, "relocate": 100, "pen": 30, "block": 20}
 """Attempts per env when ``--episodes`` is not given, sized to the collector's cost and keep rate on the
 2-core CPU: door keeps ~25 % of 250 (reach-and-hold filter, ~1-3 min), relocate ~93 % of 100 (~70 s), pen ~45 %
-of 30 and block ~70 % of 20 (MPC, ~8-11 CPU s per episode)."""
+of 30 and block ~70 % of 20 (MPC, ~8-11 CPU s per episode), hammer ~80 % of 20 (MPC, ~27 CPU s per episode)."""
 
 
 def collector(env: str):
