@@ -1,19 +1,15 @@
-"""Scripted demonstrators for Adroit Relocate and Hammer (privileged simulator state; D4RL's teleoperated
-data cannot be downloaded here).
+"""Scripted demonstrator for Adroit Relocate (privileged simulator state; D4RL's teleoperated data cannot be
+downloaded here).
 
-Both use the same arm servo: palm-site targets are turned into arm joint targets by damped least squares
-on a kinematic copy of the model, rate-limited per step, and sent with gravity compensation (the arm's
-affine position servos, ``force = kp*ctrl - kb*q``, sag by several cm under the hand's weight otherwise).
+The arm servo turns palm-site targets into arm joint targets by damped least squares on a kinematic copy of
+the model, rate-limited per step, and sends them with gravity compensation (the arm's affine position
+servos, ``force = kp*ctrl - kb*q``, sag by several cm under the hand's weight otherwise). Relocate: hover
+10 cm above the ball → descend onto it → close the fingers (MCP-heavy wrap) → lift → carry the ball to the
+target keeping the grasp offset.
 
-* Relocate: hover 10 cm above the ball → descend onto it → close the fingers (MCP-heavy wrap) → lift →
-  carry the ball to the target keeping the grasp offset.
-* Hammer (**does not succeed yet**: 0 of 20 episodes, nail never moved): hover above the handle → descend
-  (arm pitch) → close the fingers → lift the hammer to the nail's height → swing the arm so the head sweeps
-  through the nail along its axis, repeating strikes. Measured failure: the palm cannot get low enough for
-  a power grasp (fingers and palm meet the handle and table first), so the handle is held by the fingertips;
-  the 0.25 kg hammer, whose centre of mass is 11 cm towards the head, lifts to ≈ 12–15 cm and slips out of
-  that pinch within ≈ 30 steps. The nail also sits ≈ 16 cm in front of the palm's reachable sphere (the arm
-  has only pitch and yaw), so the hammer would have to be yawed ≈ 40° in the hand to reach it.
+A scripted hammer controller on the same servo was measured and removed (0 of 20 episodes: the palm cannot
+get low enough for a power grasp and the fingertip pinch lets the hammer slip; see docs/diffusion.md); the
+hammer demonstrator is the sampling-MPC one in :mod:`dexforge.diffusion.mpc_hammer`.
 """
 
 from __future__ import annotations
@@ -146,103 +142,9 @@ class RelocateScript:
         return a
 
 
-@dataclass
-class HammerScriptConfig:
-    """Knobs of the scripted hammer controller."""
-
-    grasp_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """Palm target relative to the hammer body (handle centre) at the grasp (m)."""
-    hover: float = 0.08
-    """Height (m) above the handle of the pre-grasp pose."""
-    grasp_steps: int = 16
-    """Steps spent closing the fingers."""
-    lift_steps: int = 25
-    """Steps spent lifting the hammer to the strike height."""
-    strike_lead: float = 0.05
-    """How far (m) past the nail head the strike aims, along the nail axis."""
-    wrist: float = 0.0
-    """Wrist deviation (WRJ0) during the strike (rad)."""
-    rate: float = 0.03
-    """Max change of an arm joint target per step (rad)."""
-    flex: tuple[float, float, float] = (1.4, 1.0, 0.6)
-    """Finger flexion targets (MCP, PIP, DIP) when closed (rad)."""
-    thumb: tuple[float, float, float, float, float] = (0.2, 1.2, 0.1, 0.3, -0.6)
-    """Thumb joint targets THJ4..THJ0 when closed (rad)."""
-    noise: float = 0.0
-    """Std of Gaussian noise added to the normalized actions (demo diversity)."""
-
-
-_HAMMER_FLEX = [5, 6, 7, 9, 10, 11, 13, 14, 15, 18, 19, 20]  # FF/MF/RF/LF J2, J1, J0
-
-
-class HammerScript:
-    """Stateful scripted policy for ``AdroitHandHammer-v1`` (the arm has only pitch ARRx and yaw ARRy).
-    Draft: it lifts the hammer but drops it before the strike (see the module docstring)."""
-
-    def __init__(self, env, cfg: HammerScriptConfig, rng: np.random.Generator):
-        self.u, self.cfg, self.rng = env.unwrapped, cfg, rng
-        self.servo = _ArmServo(env, 2, [0, 1, 2, 3], np.array([1.0, 1.0, 0.3, 0.3]), cfg.rate)
-        self.phase, self.tp = 0, 0
-        self.hold = None
-
-    def act(self) -> np.ndarray:
-        d, c, u = self.u.data, self.cfg, self.u
-        handle = d.xpos[u.obj_body_id].copy()
-        palm = d.site_xpos[u.S_grasp_site_id].copy()
-        head = d.site_xpos[u.tool_site_id].copy()
-        nail = d.site_xpos[u.target_obj_site_id].copy()
-        goal = d.site_xpos[u.goal_site_id].copy()
-        axis = (goal - nail) / max(1e-6, float(np.linalg.norm(goal - nail)))  # nail driving direction
-        self.tp += 1
-        grip = 1.0
-        off = np.asarray(c.grasp_offset)
-        s = self.servo
-        if self.phase == 0:
-            target, grip = handle + off + np.array([0.0, 0.0, c.hover]), 0.0
-            if np.linalg.norm(target - palm) < 0.02 or self.tp > 50:
-                self.phase, self.tp = 1, 0
-        elif self.phase == 1:
-            target, grip = handle + off, 0.0
-            if np.linalg.norm(target - palm) < 0.015 or self.tp > 30:
-                self.phase, self.tp, self.hold = 2, 0, target.copy()
-        elif self.phase == 2:
-            target, grip = self.hold, min(1.0, self.tp / (0.75 * c.grasp_steps))
-            if self.tp > c.grasp_steps:
-                self.phase, self.tp = 3, 0
-        else:
-            # palm target that puts the head on the nail line (head − palm held fixed), behind or past the nail
-            rel = head - palm
-            back = -0.06 if self.phase == 3 else c.strike_lead
-            target = nail + back * axis - rel
-            if self.phase == 3 and (self.tp > c.lift_steps and np.linalg.norm(target - palm) < 0.02 or self.tp > 60):
-                self.phase, self.tp = 4, 0
-            elif self.phase == 4 and self.tp > 15:
-                self.phase, self.tp = 3, 0
-            s.q[3] = c.wrist
-        s.move_palm(target)
-        s.q[_HAMMER_FLEX] = np.tile(np.asarray(c.flex), 4) * grip
-        s.q[21:26] = np.asarray(c.thumb) * grip
-        a = s.action(n_comp=4)
-        if c.noise > 0:
-            a = np.clip(a + self.rng.normal(0.0, c.noise, size=a.shape), -1.0, 1.0).astype(np.float32)
-        return a
-
-
-def _pad(S, A, L, ok, env: str, source: str):
-    from dexforge.diffusion.data import TrajectoryDataset
-
-    T = max(L)
-    states = np.zeros((len(S), T + 1, S[0].shape[-1]), np.float32)  # [N, T+1, S]
-    actions = np.zeros((len(S), T, A[0].shape[-1]), np.float32)  # [N, T, A]
-    for i, (s, a, n) in enumerate(zip(S, A, L, strict=True)):
-        states[i, : n + 1], states[i, n + 1 :] = s, s[-1]
-        actions[i, :n], actions[i, n:] = a, a[-1]
-    return TrajectoryDataset(env=env, states=states, actions=actions, lengths=np.asarray(L, np.int64),
-                             success=np.asarray(ok, bool), source=source)
-
-
 def _collect(env: str, make_policy, n_episodes: int, seed: int, goal_set: str, keep_failures: bool,
              episode_steps: int, success_fn, hint: str = "rerun with more --episodes or --keep-failures"):
+    from dexforge.diffusion.data import _pad
     from dexforge.diffusion.envs import make_env, obs_to_state, set_goal
 
     e = make_env(env, max_episode_steps=episode_steps)
@@ -289,19 +191,3 @@ def collect_relocate_demos(n_episodes: int = 100, *, seed: int = 0, goal_set: st
 
     return _collect("relocate", make, n_episodes, seed, goal_set, keep_failures, episode_steps,
                     lambda e, info: info.get("success", False))
-
-
-def collect_hammer_demos(n_episodes: int = 100, *, seed: int = 0, goal_set: str = "full",
-                         keep_failures: bool = False, noise: float = 0.0,
-                         episode_steps: int = 200):
-    """Scripted hammer demonstrations (full drives: the half-drive task trains on them too, see
-    :func:`envs.set_goal`). Success = the env's own flag at the last step (nail head within 1 cm of the goal).
-    The controller does not succeed yet (module docstring), so without ``keep_failures`` this raises
-    :class:`DexforgeError`; use ``--minari`` with a local D4RL hammer dataset instead."""
-    def make(e, rng):
-        return HammerScript(e, HammerScriptConfig(noise=noise, rate=float(rng.uniform(0.025, 0.035))), rng)
-
-    return _collect("hammer", make, n_episodes, seed, goal_set, keep_failures, episode_steps,
-                    lambda e, info: info.get("success", False),
-                    hint="it does not succeed yet (docs/diffusion.md); pass --minari with a local D4RL hammer "
-                         "dataset, or --keep-failures for unsuccessful episodes")
