@@ -367,8 +367,12 @@ def _observe(e):
 
 
 # --------------------------------------------------------------------------------------------- episodes
-def run_episode(env: str, e, cfg: MPCConfig, seed: int, goal_set: str = "full") -> dict:
-    """One MPC episode through the env's own ``step()``; returns states [T+1, S], actions [T, A] and stats."""
+def run_episode(env: str, e, cfg: MPCConfig, seed: int, goal_set: str = "full", *, planner=None,
+                probe=None) -> dict:
+    """One MPC episode through the env's own ``step()``; returns states [T+1, S], actions [T, A] and stats.
+
+    ``planner(e, rng)`` builds the MPPI (default ``MPPI(e, env, cfg, rng)``); ``probe = (name, fn)`` tracks a
+    scalar ``fn(e)`` per step and reports ``final_<name>`` and ``max_<name>`` (the hammer's nail depth)."""
     from dexforge.diffusion.envs import obs_to_state, set_goal
 
     e.reset(seed=seed)
@@ -376,8 +380,9 @@ def run_episode(env: str, e, cfg: MPCConfig, seed: int, goal_set: str = "full") 
     # default_rng(seed) would redraw the block's initial yaw as its goal; [seed, 7] is what reset_episode uses
     goal = set_goal(env, e, goal_set, np.random.default_rng([seed, 7]))
     obs = _observe(e)
-    mpc = MPPI(e, env, cfg, np.random.default_rng([seed, 11]))
-    states, actions, flags = [obs_to_state(env, obs)], [], []
+    rng = np.random.default_rng([seed, 11])
+    mpc = planner(e, rng) if planner is not None else MPPI(e, env, cfg, rng)
+    states, actions, flags, probed = [obs_to_state(env, obs)], [], [], []
     t0, c0 = time.perf_counter(), time.process_time()
     info: dict = {}
     for _ in range(cfg.episode_steps):
@@ -386,19 +391,26 @@ def run_episode(env: str, e, cfg: MPCConfig, seed: int, goal_set: str = "full") 
         actions.append(a)
         states.append(obs_to_state(env, obs))
         flags.append(bool(info.get("success", info.get("is_success", False))))
+        if probe is not None:
+            probed.append(float(probe[1](e)))
         if term:
             break
     first = next((i + 1 for i, f in enumerate(flags) if f), None)
-    return {"states": np.stack(states), "actions": np.stack(actions), "success": flags[-1],
-            "success_any": any(flags), "success_steps": int(sum(flags)), "first_success_step": first,
-            "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0, "goal": goal}
+    out = {"states": np.stack(states), "actions": np.stack(actions), "success": flags[-1],
+           "success_any": any(flags), "success_steps": int(sum(flags)), "first_success_step": first,
+           "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0, "goal": goal}
+    if probe is not None:
+        out[f"final_{probe[0]}"], out[f"max_{probe[0]}"] = probed[-1], max(probed)
+    return out
 
 
 def collect_mpc_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str = "full",
-                      keep_failures: bool = False, config: MPCConfig | None = None):
+                      keep_failures: bool = False, config: MPCConfig | None = None, planner=None, probe=None,
+                      demonstrator: str = "mppi"):
     """Run the MPC demonstrator for ``n_episodes``; returns (TrajectoryDataset, stats).
 
-    Success is the env's own flag (pen ``success``, block ``is_success``) at the final step."""
+    Success is the env's own flag (pen / hammer ``success``, block ``is_success``) at the final step.
+    ``planner`` and ``probe`` are passed to :func:`run_episode` (the hammer's own MPPI and nail depth)."""
     from dexforge.diffusion.data import _pad
     from dexforge.diffusion.envs import GOAL_SETS, make_env
 
@@ -411,7 +423,7 @@ def collect_mpc_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str
     S, A, L, ok, eps = [], [], [], [], []
     try:
         for ep in range(n_episodes):
-            r = run_episode(env, e, cfg, seed=seed * 100_000 + ep, goal_set=goal_set)
+            r = run_episode(env, e, cfg, seed=seed * 100_000 + ep, goal_set=goal_set, planner=planner, probe=probe)
             eps.append(r)
             if r["success"] or keep_failures:
                 S.append(r["states"])
@@ -421,7 +433,7 @@ def collect_mpc_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str
     finally:
         e.close()
     stats = {
-        "attempts": len(eps), "kept": len(S), "goal_set": goal_set, "demonstrator": "mppi",
+        "attempts": len(eps), "kept": len(S), "goal_set": goal_set, "demonstrator": demonstrator,
         "success_rate": float(np.mean([r["success"] for r in eps])),
         "success_any_rate": float(np.mean([r["success_any"] for r in eps])),
         "seconds_per_episode": float(np.mean([r["seconds"] for r in eps])),
@@ -431,6 +443,9 @@ def collect_mpc_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str
         "episode_steps": cfg.episode_steps, "config": cfg.__dict__.copy(),
         "goals": [np.asarray(r["goal"]).tolist() for r in eps], "episode_success": [bool(r["success"]) for r in eps],
     }
+    if probe is not None:
+        for k in (f"final_{probe[0]}", f"max_{probe[0]}"):
+            stats[k + "s"] = [float(r[k]) for r in eps]
     if not S:
         raise DexforgeError(f"the {env} MPC demonstrator produced no successful episode in {len(eps)} tries; "
                             "rerun with more --episodes or --keep-failures")

@@ -10,13 +10,11 @@ depends on the whole arm chain). Success is the env's own flag (nail top within 
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from dexforge.diffusion.mpc_expert import MPPI, MPCConfig, SimRollout
-from dexforge.errors import ConfigError, DexforgeError
 
 
 @dataclass(frozen=True)
@@ -187,78 +185,23 @@ class HammerMPPI(MPPI):
         return float(hammer_sequence_cost(self.cost, qpos, qvel, self.plan[None], self.prev)[0])
 
 
-def run_hammer_episode(e, cfg: HammerMPCConfig, seed: int, goal_set: str = "full") -> dict:
-    """One MPPI hammer episode through the env's ``step()``; returns states [T+1, S], actions [T, A], stats."""
-    from dexforge.diffusion.envs import hammer_depth, obs_to_state, set_goal
-
-    e.reset(seed=seed)
-    goal = set_goal("hammer", e, goal_set, np.random.default_rng([seed, 7]))
-    obs = e.unwrapped._get_obs()
-    mpc = HammerMPPI(e, cfg, np.random.default_rng([seed, 11]))
-    states, actions, flags = [obs_to_state("hammer", obs)], [], []
-    t0, c0 = time.perf_counter(), time.process_time()
-    max_depth = 0.0
-    for _ in range(cfg.mpc.episode_steps):
-        a = mpc.act()
-        obs, _, term, _, info = e.step(a)
-        actions.append(a)
-        states.append(obs_to_state("hammer", obs))
-        flags.append(bool(info.get("success", False)))
-        max_depth = max(max_depth, hammer_depth(e))
-        if term:
-            break
-    first = next((i + 1 for i, f in enumerate(flags) if f), None)
-    return {"states": np.stack(states), "actions": np.stack(actions), "success": flags[-1],
-            "success_any": any(flags), "first_success_step": first, "final_depth": hammer_depth(e),
-            "max_depth": max_depth, "seconds": time.perf_counter() - t0,
-            "cpu_seconds": time.process_time() - c0, "goal": goal}
-
-
 def collect_hammer_demos(n_episodes: int = 20, *, seed: int = 0, goal_set: str = "full",
                          keep_failures: bool = False, config: HammerMPCConfig | None = None,
                          episode_steps: int | None = None):
     """MPPI hammer demos (AdroitHandHammer-v1, full drives); returns (TrajectoryDataset, stats).
 
-    Success is the env's flag at the last step (nail top within 1 cm of the goal site)."""
-    from dexforge.diffusion.data import _pad
-    from dexforge.diffusion.envs import GOAL_SETS, make_env
+    Success is the env's flag at the last step (nail top within 1 cm of the goal site); the stats add each
+    episode's final and maximum nail depth (``final_depths``, ``max_depths``)."""
+    from dexforge.diffusion.envs import hammer_depth
+    from dexforge.diffusion.mpc_expert import collect_mpc_demos
 
-    if goal_set not in GOAL_SETS:
-        raise ConfigError(f"unknown goal set '{goal_set}'; choose one of: {', '.join(GOAL_SETS)}", path="--goals")
-    if n_episodes < 1:
-        raise ConfigError("n_episodes must be >= 1", path="--episodes")
     cfg = config or default_hammer_config()
     if episode_steps is not None:
         cfg = replace(cfg, mpc=replace(cfg.mpc, episode_steps=int(episode_steps)))
-    e = make_env("hammer", max_episode_steps=cfg.mpc.episode_steps)
-    S, A, L, ok, eps = [], [], [], [], []
-    try:
-        for ep in range(n_episodes):
-            r = run_hammer_episode(e, cfg, seed=seed * 100_000 + ep, goal_set=goal_set)
-            eps.append(r)
-            if r["success"] or keep_failures:
-                S.append(r["states"])
-                A.append(r["actions"])
-                L.append(len(r["actions"]))
-                ok.append(r["success"])
-    finally:
-        e.close()
-    stats = {
-        "attempts": len(eps), "kept": len(S), "goal_set": goal_set, "demonstrator": "mppi-hammer",
-        "success_rate": float(np.mean([r["success"] for r in eps])),
-        "success_any_rate": float(np.mean([r["success_any"] for r in eps])),
-        "final_depths": [float(r["final_depth"]) for r in eps],
-        "max_depths": [float(r["max_depth"]) for r in eps],
-        "seconds_per_episode": float(np.mean([r["seconds"] for r in eps])),
-        "cpu_seconds_per_episode": float(np.mean([r["cpu_seconds"] for r in eps])),
-        "episode_steps": cfg.mpc.episode_steps,
-        "episode_success": [bool(r["success"]) for r in eps],
-    }
-    if not S:
-        raise DexforgeError(f"the hammer MPC demonstrator produced no successful episode in {len(eps)} tries; "
-                            "rerun with more --episodes or --keep-failures")
-    return _pad(S, A, L, ok, env="hammer", source="mppi"), stats
+    return collect_mpc_demos("hammer", n_episodes, seed=seed, goal_set=goal_set, keep_failures=keep_failures,
+                             config=cfg.mpc, planner=lambda e, rng: HammerMPPI(e, cfg, rng),
+                             probe=("depth", hammer_depth), demonstrator="mppi-hammer")
 
 
 __all__ = ["HammerCostConfig", "HammerMPCConfig", "HammerCost", "HammerMPPI", "default_hammer_config",
-           "hammer_sequence_cost", "run_hammer_episode", "collect_hammer_demos"]
+           "hammer_sequence_cost", "collect_hammer_demos"]
