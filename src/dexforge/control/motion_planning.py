@@ -76,9 +76,6 @@ class PlannerConfig:
     """OMPL geometric planner class."""
     time_limit: float = 5.0
     """Planning time budget (s) before :class:`PlanningError` (``no_plan``)."""
-    simplify_rounds: int = 4
-    """Rounds of OMPL path simplification (vertex reduction, close-vertex collapse, partial shortcuts); a
-    round count, not a time budget, so a seeded plan is the same path however loaded the CPU is."""
     plan_attempts: int = 3
     """Plans tried when a simplified path fails the finer collision check of its trajectory."""
     check_step: float = 0.02
@@ -362,36 +359,31 @@ def _ompl_plan(start: np.ndarray, goal: np.ndarray, bounds: np.ndarray, checker:
         status = ss.solve(float(cfg.time_limit))
         if not bool(status) or not ss.haveExactSolutionPath():
             return None
-        waypoints = _simplify(og.PathSimplifier(si), ss.getSolutionPath(), dim, cfg.simplify_rounds, executable)
+        waypoints = _simplify(og.PathSimplifier(si), ss.getSolutionPath(), dim, executable)
         if waypoints is not None:
             return waypoints
         ss.clear()  # the path grazes an obstacle between OMPL's samples: plan again (same RNG stream)
     return None
 
 
-def _simplify(simplifier, path, dim: int, rounds: int, valid) -> np.ndarray | None:
-    """Deterministic simplification: up to ``rounds`` passes; the last waypoints [K, A] that pass ``valid``
-    (None when none does).
+def _simplify(simplifier, path, dim: int, valid) -> np.ndarray | None:
+    """Simplify ``path`` in place with OMPL's ``simplifyMax`` and return the waypoints [K, A] that pass
+    ``valid`` (the simplified path, else the raw one, else None).
 
-    OMPL's ``simplifySolution(t)`` loops until a wall-clock budget runs out, so under CPU load it stops at
-    other iterations and returns other paths for the same seed; counting rounds keeps plans reproducible.
-    ``valid`` is our finer check (segments and the time-sampled trajectory), stricter than OMPL's."""
+    ``simplifySolution(t)`` loops until a wall-clock budget runs out, so under CPU load it stops at other
+    iterations and returns other paths for the same seed; ``simplifyMax`` runs its passes until they stop
+    improving, so a seeded plan is the same path however loaded the CPU is. ``valid`` is our finer check
+    (segments and the time-sampled trajectory, which cuts corners), stricter than OMPL's motion check."""
 
     def waypoints() -> np.ndarray:
         return np.array([[path.getState(k)[i] for i in range(dim)] for k in range(path.getStateCount())])
 
-    w = waypoints()
-    best = w if valid(w) else None
-    for _ in range(max(int(rounds), 0)):
-        changed = simplifier.reduceVertices(path)
-        changed = simplifier.collapseCloseVertices(path) or changed
-        changed = simplifier.partialShortcutPath(path) or changed
-        if not changed:
-            break
-        w = waypoints()
+    raw = waypoints()
+    simplifier.simplifyMax(path)
+    for w in (waypoints(), raw):
         if valid(w):
-            best = w
-    return best
+            return w
+    return None
 
 
 def time_parameterize(waypoints: np.ndarray, dt: float, max_speed: float) -> np.ndarray:
