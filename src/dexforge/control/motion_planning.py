@@ -180,7 +180,8 @@ class ExecutionResult:
 # ------------------------------------------------------------------------------------------------ helpers
 
 
-def _arm_index(built) -> np.ndarray:
+def arm_index(built) -> np.ndarray:
+    """Robot joint indices [A] of the arm group (a clear PlanningError when the robot has none)."""
     idx = built.robot.group_index.get("arm")
     if idx is None or len(idx) == 0:
         raise PlanningError(
@@ -191,7 +192,8 @@ def _arm_index(built) -> np.ndarray:
     return np.asarray(idx, dtype=np.int64)
 
 
-def _bounds(built, index: np.ndarray, unbounded: float) -> np.ndarray:
+def joint_bounds(built, index: np.ndarray, unbounded: float) -> np.ndarray:
+    """[A, 2] joint ranges of ``index``, unlimited sides replaced by -/+ ``unbounded``."""
     rng = built.robot.joint_range[index].copy()  # [A, 2]
     rng[~np.isfinite(rng[:, 0]), 0] = -unbounded
     rng[~np.isfinite(rng[:, 1]), 1] = unbounded
@@ -232,10 +234,10 @@ def solve_ik(
     mink = require("mink", "planning")
     cfg = config or IKConfig()
     model = built.model
-    arm = _arm_index(built)
+    arm = arm_index(built)
     qadr = built.robot.qpos_adr[arm]  # [A]
     dadr = set(built.robot.dof_adr[arm].tolist())
-    bounds = _bounds(built, arm, 2 * np.pi)
+    bounds = joint_bounds(built, arm, 2 * np.pi)
     frozen = [i for i in range(model.nv) if i not in dadr]
     site = model.site(built.robot.palm_site_id).name
     task = mink.FrameTask(site, "site", position_cost=cfg.position_cost, orientation_cost=cfg.orientation_cost,
@@ -425,12 +427,12 @@ def plan_to_pose(
     """
     cfg = config or PlannerConfig()
     t0 = time.perf_counter()
-    arm = _arm_index(built)
+    arm = arm_index(built)
     target_pos = np.asarray(target_pos, dtype=float)
     target_quat = np.asarray(target_quat, dtype=float)
     desc = target_desc or f"palm pose pos={_fmt(target_pos)} quat={_fmt(target_quat)}"
     qadr = built.robot.qpos_adr[arm]
-    bounds = _bounds(built, arm, cfg.unbounded_limit)
+    bounds = joint_bounds(built, arm, cfg.unbounded_limit)
     start = np.clip(data.qpos[qadr], bounds[:, 0], bounds[:, 1])  # [A]
     checker = CollisionChecker(built, arm, data.qpos, ignore_objects=ignore_objects,
                                penetration_tol=cfg.penetration_tol)

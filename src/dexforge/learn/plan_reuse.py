@@ -86,13 +86,18 @@ class PlanLibrary:
 
     def _shifted(self, built, data, pos, quat, ignore_objects, pcfg, desc: str):
         from dexforge.control.collision import CollisionChecker
-        from dexforge.control.motion_planning import IKConfig, MotionPlan, solve_ik, time_parameterize
+        from dexforge.control.motion_planning import (
+            IKConfig,
+            MotionPlan,
+            arm_index,
+            joint_bounds,
+            solve_ik,
+            time_parameterize,
+        )
 
-        arm = np.asarray(built.robot.group_index["arm"], dtype=np.int64)
+        arm = arm_index(built)
         qadr = built.robot.qpos_adr[arm]
-        rng = built.robot.joint_range[arm]  # [A, 2]
-        lo = np.where(np.isfinite(rng[:, 0]), rng[:, 0], -pcfg.unbounded_limit)
-        hi = np.where(np.isfinite(rng[:, 1]), rng[:, 1], pcfg.unbounded_limit)
+        lo, hi = joint_bounds(built, arm, pcfg.unbounded_limit).T  # [A] each
         start = np.clip(data.qpos[qadr], lo, hi)  # [A]
         d_start = [float(np.max(np.abs(p.waypoints[0] - start))) for p in self.plans]
         best = int(np.argmin(d_start))
