@@ -71,6 +71,20 @@ class FMCache:
         finally:
             con.close()
 
+    def merge_from(self, other: str | os.PathLike) -> int:
+        """Copy the entries of another cache file that this one lacks (a worker's per-task cache); returns how
+        many were added. Existing keys are kept: a cached answer is never replaced by a later one."""
+        con = self._connect()
+        try:
+            before = int(con.execute("SELECT COUNT(*) FROM fm_cache").fetchone()[0])
+            con.execute("ATTACH DATABASE ? AS other", (str(other),))
+            with con:
+                con.execute("INSERT OR IGNORE INTO fm_cache SELECT * FROM other.fm_cache")
+            con.execute("DETACH DATABASE other")
+            return int(con.execute("SELECT COUNT(*) FROM fm_cache").fetchone()[0]) - before
+        finally:
+            con.close()
+
     def __len__(self) -> int:
         con = self._connect()
         try:
