@@ -314,7 +314,11 @@ class SceneConfig(_Model):
     name: str = "scene"
     """Task/scene identifier (used for directory names)."""
     instruction: str = ""
-    """The natural-language task this scene is for."""
+    """The natural-language task this scene is for (generated tasks: the user's sentence, verbatim)."""
+    description: str = ""
+    """The model's statement of the task it built (generated tasks; empty for hand-written scenes)."""
+    substitutions: list[str] = Field(default_factory=list)
+    """Stand-ins the generator chose within the request ('pear' -> everyday/apple) and roles it filled in."""
     robot: RobotConfig = Field(default_factory=RobotConfig)
     """Which robot, where (see ``robot``)."""
     table: TableConfig = Field(default_factory=TableConfig)

@@ -65,6 +65,11 @@ def flat_support(o: Obj) -> bool:
     return o["id"].endswith(("/plate", "/book")) or (o.get("container") and o["size_m"][2] <= 0.03)
 
 
+def support_surface(o: Obj) -> bool:
+    """Something to set an object on: a flat support, or furniture whose affordances say 'place_on'."""
+    return bool(flat_support(o)) or ("place_on" in o.get("affordances", ()) and not o.get("graspable"))
+
+
 def pushable(o: Obj) -> bool:
     return small_graspable(o) and "push" in o.get("affordances", ()) and "roll" not in o.get("affordances", ()) \
         and not o.get("upright") and _max(o) >= 0.05
@@ -146,6 +151,17 @@ FAMILIES: tuple[Family, ...] = (
 )
 
 FAMILY_BY_ID = {f.id: f for f in FAMILIES}
+
+INSTRUCTION_FAMILIES: dict[str, Family] = {
+    f.id: f for f in (
+        Family("place_on", (("manipulated", small_graspable), ("support", support_surface)), "Pick-and-Place",
+               ("Put the {a} on the {b}.",), lambda a, b: a["id"] != b["id"]),
+        Family("flip", (("manipulated", small_graspable),), "In-Hand-Manipulation",
+               ("Pick up the {a} and turn it upside down.",)),
+    )
+}
+"""Families only an instruction asks for (free proposals keep to :data:`FAMILIES`): resting an object on a
+flat support that is not a stacking block, and turning a held object upside down."""
 
 
 def part_word(o: Obj) -> str:

@@ -7,7 +7,6 @@ passed in, placements from the solver in :mod:`dexforge.tasks.placement`.
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 
@@ -16,7 +15,6 @@ import numpy as np
 from dexforge.tasks import placement as pl
 from dexforge.tasks.families import (
     FAMILIES,
-    FAMILY_BY_ID,
     Family,
     enumerate_candidates,
     environment_for,
@@ -44,7 +42,7 @@ def family_steps(fam: Family, names: list[str], objs: tuple[dict, ...]) -> list[
         return [_step("approach", a, "arm", f"approach the {wa}", reach),
                 _step("grasp", a, "hand", f"grasp the {wa}", fingers),
                 _step("lift", a, "both", f"lift the {wa}", "the arm raises while the fingers keep the grip")]
-    if fam.id in ("place_in", "stack"):
+    if fam.id in ("place_in", "stack", "place_on"):
         b = names[1]
         prep = "into" if fam.id == "place_in" else "onto"
         return [_step("approach", a, "arm", f"approach the {wa}", reach),
@@ -77,6 +75,12 @@ def family_steps(fam: Family, names: list[str], objs: tuple[dict, ...]) -> list[
         return [_step("approach", a, "arm", f"approach the {wa}", reach),
                 _step("grasp", a, "hand", f"grasp the {wa}", fingers),
                 _step("rotate", a, "hand", f"rotate the {wa} in hand", "the wrist stays fixed; only fingers move")]
+    if fam.id == "flip":
+        return [_step("approach", a, "arm", f"approach the {wa}", reach),
+                _step("grasp", a, "hand", f"grasp the {wa}", fingers),
+                _step("lift", a, "both", f"lift the {wa}", "the arm raises while the fingers keep the grip"),
+                _step("rotate", a, "both", f"turn the {wa} upside down",
+                      "the wrist turns the held object over; the fingers keep the grip")]
     if fam.id == "pour":
         b = names[1]
         return [_step("approach", a, "arm", f"approach the {wa}", reach),
@@ -95,6 +99,8 @@ SUCCESS = {
     "lift": "the {a} is at least 0.10 m above its start while held by at least three fingertips",
     "place_in": "the {a} rests inside the {b} and no fingertip touches it",
     "stack": "the {a} rests on top of the {b} and stays there for one second",
+    "place_on": "the {a} rests on the {b} and no fingertip touches it",
+    "flip": "the {a} is held clear of the table with its up axis pointing downward (turned more than 150 degrees)",
     "open": "the {part} joint of the {a} is at least 60% of its range open",
     "close": "the {part} joint of the {a} is within 5% of its closed position",
     "store_in": "the {b} {part} is open and the {a} lies inside the {b}",
@@ -105,7 +111,7 @@ SUCCESS = {
 }
 
 TASK_NAMES = {
-    "lift": "lift_{a}", "place_in": "put_{a}_in_{b}", "stack": "stack_{a}_on_{b}", "open": "open_{a}_{part}",
+    "lift": "lift_{a}", "place_in": "put_{a}_in_{b}", "stack": "stack_{a}_on_{b}", "place_on": "put_{a}_on_{b}", "flip": "turn_{a}_upside_down", "open": "open_{a}_{part}",
     "close": "close_{a}_{part}", "store_in": "store_{a}_in_{b}", "press": "actuate_{a}_{part}",
     "rotate": "rotate_{a}_in_hand", "pour": "pour_{a}_into_{b}", "push": "push_{a}_to_{b}",
 }
@@ -235,163 +241,6 @@ def propose(objects: list[dict], *, seed: int, used: list[dict] | None = None,
     return build_proposal(fam, objs, rng, context_obj=ctx, phrasing=int(order[min(phrasing_rank, len(order) - 1)]))
 
 
-# --------------------------------------------------------------------------------- instruction expansion
-
-VERBS: list[tuple[tuple[str, ...], str]] = [
-    (("pour",), "pour"),
-    (("store", "stow", "put away"), "store_in"),
-    (("stack",), "stack"),
-    (("put", "place", "drop", "insert", "transfer"), "place_in"),
-    (("open", "unlatch"), "open"),
-    (("close", "shut"), "close"),
-    (("push", "slide", "nudge", "shove"), "push"),
-    (("press", "squeeze", "spray", "switch on", "turn on", "activate", "click", "trigger"), "press"),
-    (("rotate", "spin", "twist", "reorient", "turn"), "rotate"),
-    (("grab", "grasp", "pick", "take", "lift", "hold", "get", "raise", "fetch"), "lift"),
-]
-
-SYNONYMS = {
-    "pear": "fruit", "peach": "fruit", "plum": "fruit", "mango": "fruit", "kiwi": "fruit", "grape": "fruit",
-    "strawberry": "fruit", "fruit": "fruit", "lime": "lemon", "tangerine": "orange", "glass": "cup",
-    "tumbler": "cup", "dish": "plate", "pot": "bowl", "basin": "bowl", "ball": "tennis_ball",
-    "cube": "rubik_cube", "pencil": "pen", "notebook": "book", "soda": "can", "box": "block",
-    "cupboard": "cabinet", "fridge": "cabinet", "refrigerator": "cabinet", "oven": "microwave",
-    "computer": "laptop", "notebook computer": "laptop", "phone": "remote_control", "remote": "remote_control",
-    "screwdriver": "marker", "knife": "spoon", "fork": "spoon", "toy": "toy_car", "car": "toy_car",
-}
-
-_STOP = {"the", "a", "an", "to", "into", "in", "on", "onto", "of", "and", "then", "it", "from", "with", "up",
-         "please", "inside", "over", "toward", "towards", "robot", "hand", "table", "my", "that", "this", "its"}
-
-
-def _mentions(instruction: str, objects: list[dict]) -> list[tuple[int, dict]]:
-    """(position, object) for library objects named in the instruction (basename or its words)."""
-    text = " " + re.sub(r"[^a-z0-9 ]", " ", instruction.lower()) + " "
-    hits = []
-    for o in objects:
-        for form in {words(o), words(o).replace(" ", "")}:
-            i = text.find(" " + form + " ")
-            if i < 0 and form.endswith(("s", "x")) is False:
-                i = text.find(" " + form + "s ")
-            if i >= 0:
-                hits.append((i, o))
-                break
-    hits.sort(key=lambda h: (h[0], -len(words(h[1]))))
-    out, taken = [], set()
-    for i, o in hits:
-        if o["id"] not in taken:
-            out.append((i, o))
-            taken.add(o["id"])
-    return out
-
-
-def _unknown_nouns(instruction: str, objects: list[dict], verbs: set[str]) -> list[str]:
-    known_words = set()
-    for o in objects:
-        known_words.update(words(o).split())
-    toks = re.findall(r"[a-z]+", instruction.lower())
-    return [t for t in toks if t not in _STOP and t not in verbs and t not in known_words and len(t) > 2]
-
-
-def _substitute(noun: str, objects: list[dict], pred) -> tuple[dict | None, str]:
-    pool = [o for o in objects if pred(o)]
-    if not pool:
-        return None, ""
-    syn = SYNONYMS.get(noun)
-    if syn:
-        for o in pool:
-            if words(o).replace(" ", "_") == syn:
-                return o, f"same kind of object ({syn})"
-        for o in pool:
-            if o["category"] == syn:
-                return o, f"same category ({syn})"
-    names = {words(o): o for o in pool}
-    close = difflib.get_close_matches(noun, list(names), n=1, cutoff=0.6)
-    if close:
-        return names[close[0]], "closest name"
-    return None, ""
-
-
-def _noun_positions(instruction: str, nouns: list[str]) -> list[tuple[int, str]]:
-    low = instruction.lower()
-    out = []
-    for n in dict.fromkeys(nouns):
-        m = re.search(r"\b" + re.escape(n) + r"\b", low)
-        if m:
-            out.append((m.start(), n))
-    return out
-
-
-def _pick_family(low: str) -> str:
-    """The most complete task the instruction asks for: 'grab the apple and put it in the bowl' is a
-    place task (grabbing is one of its steps), so families are ranked, not taken in textual order."""
-    present = []
-    for rank, (keys, fid) in enumerate(VERBS):
-        if any(re.search(r"\b" + re.escape(k) + r"\b", low) for k in keys):
-            present.append((rank, fid))
-    return min(present)[1] if present else "lift"
-
-
-def expand_instruction(instruction: str, objects: list[dict], *, seed: int) -> dict:
-    """A proposal that does what the instruction asks and no more, with substitutions noted.
-
-    Roles (manipulated object, container/target, ...) are filled in the order the instruction names
-    things; a named thing the library lacks is replaced by the nearest library object that can play the
-    role (same kind, same category, closest name), and the substitution is noted."""
-    rng = np.random.default_rng(seed)
-    low = instruction.lower()
-    fam_id = _pick_family(low)
-    verb_words: set[str] = set()
-    for keys, _ in VERBS:
-        verb_words.update(w for k in keys for w in k.split())
-    mentioned = _mentions(instruction, objects)
-    fam = FAMILY_BY_ID[fam_id]
-    unknown = _unknown_nouns(instruction, objects, verb_words)
-    # everything the instruction names, in textual order: ("obj", dict) or ("noun", str)
-    named: list[tuple[int, str, object]] = [(i, "obj", o) for i, o in mentioned]
-    named += [(i, "noun", n) for i, n in _noun_positions(instruction, unknown)]
-    named.sort(key=lambda t: t[0])
-    ordered_objs = [o for _, kind, o in named if kind == "obj"]
-    if fam_id == "place_in" and len(named) >= 2:
-        second = ordered_objs[1] if len(ordered_objs) >= 2 else None
-        if second is not None and FAMILY_BY_ID["store_in"].roles[1][1](second):
-            fam = FAMILY_BY_ID["store_in"]
-        elif second is not None and not FAMILY_BY_ID["place_in"].roles[1][1](second) \
-                and FAMILY_BY_ID["stack"].roles[1][1](second):
-            fam = FAMILY_BY_ID["stack"]
-    notes: list[str] = []
-    chosen: list[dict] = []
-    for r, (role, pred) in enumerate(fam.roles):
-        match = None
-        for k, (_, kind, thing) in enumerate(named):
-            if kind == "obj":
-                if pred(thing) and thing not in chosen:
-                    match = thing
-            else:
-                sub, why = _substitute(str(thing), objects, pred)
-                if sub is not None and sub not in chosen:
-                    match = sub
-                    notes.append(f"'{thing}' is not in the object library; using {sub['id']} instead ({why})")
-            if match is not None:
-                del named[k]
-                break
-        if match is None:
-            pool = [o for o in objects if pred(o) and o not in chosen]
-            if r > 0 and chosen:
-                pool = [o for o in pool if fam.compatible(*chosen, o)] or pool
-            if not pool:
-                raise ValueError(f"no library object can play the '{role}' role of a '{fam.id}' task")
-            match = pool[int(rng.integers(len(pool)))]
-            notes.append(f"the instruction names no {role} object; chose {match['id']}")
-        chosen.append(match)
-    prop = build_proposal(fam, tuple(chosen), rng, phrasing=0)
-    prop["instruction"] = instruction
-    prop["interpreted_goal"] = prop["description"]
-    prop["substitutions"] = notes
-    prop["spatial_considerations"].append("kept to the action the instruction asks for; nothing added")
-    return prop
-
-
 # ------------------------------------------------------------------------------------------- placement
 
 ROLE_ORDER = {"articulated": 0, "container": 1, "support": 1, "manipulated": 2, "context": 3}
@@ -477,4 +326,4 @@ def place_scene(proposal: dict, objects: dict[str, dict], robot: dict, table: di
     }
 
 
-__all__ = ["FAMILIES", "build_proposal", "expand_instruction", "place_scene", "propose"]
+__all__ = ["FAMILIES", "build_proposal", "place_scene", "propose"]

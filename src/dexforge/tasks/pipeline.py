@@ -25,6 +25,7 @@ from dexforge.scene.config import RandomizationConfig, SceneConfig
 from dexforge.tasks.configure import configure_scene, robot_context
 from dexforge.tasks.decompose import decompose
 from dexforge.tasks.errors import TaskGenError
+from dexforge.tasks.instruction import InstructionRefused
 from dexforge.tasks.library import library_context
 from dexforge.tasks.proposal import Proposal
 from dexforge.tasks.propose import propose_from_instruction, propose_task
@@ -73,6 +74,8 @@ class TaskOutcome:
     seconds: float
     description: str = ""
     error: str | None = None
+    substitutions: list[str] = field(default_factory=list)
+    """Stand-ins chosen within the request (also in task.yaml and proposal.json)."""
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -95,6 +98,13 @@ class RunSummary:
             "seconds_per_task": round(sum(t.seconds for t in self.tasks) / max(n, 1), 3),
             "tasks": [t.to_dict() for t in self.tasks],
         }
+
+
+def progress(line: str) -> None:
+    """A progress line on stderr (stdout stays machine-readable under ``--json``), flushed at once."""
+    import sys
+
+    print(line, file=sys.stderr, flush=True)
 
 
 def _unique_dir(out: Path, name: str, taken: set[str]) -> Path:
@@ -138,7 +148,11 @@ def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dic
     objects = {o.asset: by_id[o.asset] for o in proposal.objects}
     cfg, selection = configure_scene(client, proposal, objects=objects, robot=robot, seed=seed)
     atomic_write_json(task_dir / "configure.json", selection)
-    cfg = cfg.model_copy(update={"name": task_dir.name, "instruction": proposal.description})
+    for note in proposal.substitutions:  # printed as they happen: the user must see every stand-in
+        progress(f"[generate] {task_dir.name}: substitution: {note}")
+    cfg = cfg.model_copy(update={"name": task_dir.name, "instruction": opts.instruction or proposal.description,
+                                 "description": proposal.description,
+                                 "substitutions": list(proposal.substitutions)})
     result = refine_scene(client, cfg, task_description=proposal.description,
                           joint_requirements=selection["joint_requirements"],
                           renders_dir=task_dir / "renders" if opts.render else None, max_rounds=opts.max_refine)
@@ -149,7 +163,7 @@ def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dic
     out = TaskOutcome(index=index, task_dir=task_dir.name, task_name=proposal.task_name,
                       passed_before=result.passed_before, passed_after=result.passed_after,
                       rounds=len(result.rounds), seconds=round(time.perf_counter() - t0, 3),
-                      description=proposal.description)
+                      description=proposal.description, substitutions=list(proposal.substitutions))
     atomic_write_json(task_dir / "summary.json", {**out.to_dict(), "template": proposal.template,
                                                   "assets": [o.asset for o in proposal.objects]})
     return out
@@ -213,6 +227,8 @@ def generate_tasks(opts: GenerateOptions, *, client=None, on_task=None) -> RunSu
         t0 = time.perf_counter()
         try:
             outcome = generate_one(client, i, opts, library=library, used=used, taken=taken, novelty=novelty)
+        except InstructionRefused:
+            raise  # the same sentence is refused for every task: stop, naming the word
         except TaskGenError as exc:
             outcome = TaskOutcome(index=i, task_dir="", task_name="", passed_before=False, passed_after=False,
                                   rounds=0, seconds=round(time.perf_counter() - t0, 3), error=str(exc))

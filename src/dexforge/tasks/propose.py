@@ -63,8 +63,14 @@ def normalize_proposal(d) -> dict:
     return d
 
 
-def _validator(available: set[str], result: list):
+def _validator(available: set[str], result: list, refusal: list | None = None):
     def check(value):
+        if refusal is not None and isinstance(value, dict) and isinstance(value.get("refusal"), dict):
+            r = value["refusal"]
+            if not str(r.get("word", "")).strip():
+                raise ValueError("refusal.word: name the verb or object you cannot map")
+            refusal[:] = [r]
+            return
         p = Proposal.model_validate(normalize_proposal(value))
         problems = verify_proposal(p, available)
         bad = [s.action for s in p.steps if s.action not in ATOMIC_ACTIONS]
@@ -123,18 +129,26 @@ def propose_from_instruction(client, instruction: str, *, library: list[dict], r
 
     if not instruction.strip():
         raise TaskGenError("--instruction is empty; give a short request such as 'grab the apple'")
+    from dexforge.tasks.instruction import InstructionRefused, supported_actions
+
     result: list[Proposal] = []
+    refusal: list[dict] = []
     try:
         ask_yaml(client, "task_propose_instruction",
                  {"instruction": instruction, "object_catalog": format_library(library), "robot": robot_text(robot),
-                  "max_steps": "5"},
-                 validate=_validator({o["id"] for o in library}, result), max_attempts=max_attempts,
+                  "max_steps": "5", "actions": ", ".join(supported_actions())},
+                 validate=_validator({o["id"] for o in library}, result, refusal), max_attempts=max_attempts,
                  context={"objects": library, "seed": seed, "instruction": instruction})
     except FMParseError as exc:
         raise TaskGenError(f"could not turn the instruction into a valid proposal: {exc.reason}") from None
+    if refusal:
+        r = refusal[0]
+        kind = str(r.get("kind", "verb")) if str(r.get("kind", "verb")) in ("verb", "object", "task") else "task"
+        raise InstructionRefused(instruction, str(r["word"]), kind, str(r.get("reason", "no reason given")),
+                                 actions=supported_actions(),
+                                 objects=sorted({o["id"].rsplit("/", 1)[-1].replace("_", " ") for o in library}))
     p = result[0]
-    if not p.instruction:
-        p.instruction = instruction
+    p.instruction = instruction  # the user's sentence, verbatim (a model may have reworded it)
     return p
 
 

@@ -48,12 +48,15 @@ def answer_task_propose(req: FMRequest) -> str:
 
 @register_responder("task_propose_instruction")
 def answer_task_propose_instruction(req: FMRequest) -> str:
-    from dexforge.tasks.generator import expand_instruction
+    from dexforge.tasks.instruction import InstructionRefused, expand_instruction, refusal_dict
 
     ctx = _ctx(req)
     instruction = str(req.variables.get("instruction") or ctx.get("instruction", ""))
     seed = int(ctx.get("seed", 0)) + int(req.attempt) * 104729
-    return _yaml_block(expand_instruction(instruction, ctx["objects"], seed=seed))
+    try:
+        return _yaml_block(expand_instruction(instruction, ctx["objects"], seed=seed))
+    except InstructionRefused as exc:  # the prompt's refusal format: the caller raises with the word named
+        return _yaml_block(refusal_dict(exc))
 
 
 @register_responder("scene_config")
