@@ -1,4 +1,4 @@
-"""PPO on the batched sim: a tiny run raises the return of a trivial reach stage; --resume continues."""
+"""GenDexHand stages on the batched PPO (rsl-rl): a tiny run raises the return of a reach stage; resume continues."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
+pytest.importorskip("rsl_rl")
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -20,23 +20,38 @@ def _one_thread():
     torch.set_num_threads(n)
 
 
+def _reach_fns():
+    """A hand-written reach stage (the contract of generated code): palm to the target pose."""
+    import torch
+
+    from dexforge.rewards.codegen import StageFunctions
+
+    def reward(env, action):
+        d = torch.linalg.norm(env.palm_pos - env.target_pos, dim=-1)  # [N]
+        terms = {"reach": 1.0 - torch.tanh(10.0 * d), "action": (action**2).sum(-1)}
+        return terms["reach"] - 0.01 * terms["action"], terms
+
+    def success(env):
+        d = torch.linalg.norm(env.palm_pos - env.target_pos, dim=-1)
+        return {"success": d < 0.02, "fail": torch.zeros_like(d, dtype=torch.bool)}
+
+    def obs(env):
+        return {"to_target": env.target_pos - env.palm_pos}
+
+    return StageFunctions(reward, success, obs, {"reach": 1.0, "action": -0.01})
+
+
 def _reach_stage(num_envs=16, steps=20, action_type="ee_delta"):
     from dexforge.learn.ppo import StageEnv
-    from dexforge.rewards import StageCode, StageFacts, extract_weights, load_stage_functions
-    from dexforge.rewards.templates import render_obs, render_reward, render_success
     from dexforge.scene.config import SceneConfig
     from dexforge.sim import BatchSim
 
     cfg = SceneConfig(objects=[{"name": "apple", "asset": "everyday/apple", "pos": [0.15, 0.25, 0.0]}])
     sim = BatchSim.from_scene(cfg, num_envs, nthread=1)
-    f = StageFacts(action="approach", object="apple", has_target=True, distance=0.02)
-    code = StageCode(render_reward(f), render_success(f), render_obs(f))
-    code.weights = extract_weights(code.reward)
-    fns = load_stage_functions(code)
     p0, q0 = sim.palm_pos[0], sim.palm_quat[0]
     tgt = (np.array([p0 + [0.0, 0.0, -0.06]]), np.array([q0]))
     sim.set_control_mode("arm", action_type=action_type)
-    return StageEnv(sim, fns, control_mode="arm", episode_steps=steps, targets=tgt,
+    return StageEnv(sim, _reach_fns(), control_mode="arm", episode_steps=steps, targets=tgt,
                     start_states=sim.get_state()[:1])
 
 
@@ -61,9 +76,7 @@ def _cfg(**kw):
 def test_tiny_ppo_raises_return_on_reach(tmp_path):
     """Joint-delta reach 6 cm down, target offset in the observation, dense reward + success bonus.
 
-    Measured cause of the earlier failure: SB3 ``VecNormalize`` reward normalisation. With it the stochastic
-    policy succeeds in ~70-90 % of episodes late in training but the deterministic policy returns 19.8 (holding
-    still: 20.7); without normalisation the same budget gives ~37 (docs/policy.md).
+    Normalization is off here as in the SB3-era test (docs/policy.md: reward normalization hurt this stage).
     """
     from dexforge.learn.train import StagePolicy, train_stage
 
@@ -78,7 +91,7 @@ def test_tiny_ppo_raises_return_on_reach(tmp_path):
 
 
 def test_resume_continues_step_count(tmp_path):
-    from stable_baselines3 import PPO
+    import torch
 
     from dexforge.learn.train import train_stage
 
@@ -88,8 +101,9 @@ def test_resume_continues_step_count(tmp_path):
     again = train_stage(stage, tmp_path / "s", timesteps=800, cfg=_cfg(), progress=False, resume=True)
     assert again.new_timesteps == again.timesteps - 320 and again.timesteps >= 800
     meta = json.loads((tmp_path / "s" / "training.json").read_text())
-    assert meta["timesteps"] == again.timesteps
-    assert PPO.load(tmp_path / "s" / "model.zip", device="cpu").num_timesteps == again.timesteps
+    assert meta["env_steps"] == again.timesteps
+    ckpt = torch.load(tmp_path / "s" / "model.zip", weights_only=False)
+    assert ckpt["env_steps"] == again.timesteps
     # a finished stage trains no further
     idle = train_stage(stage, tmp_path / "s", timesteps=800, cfg=_cfg(), progress=False, resume=True)
     assert idle.new_timesteps == 0 and idle.timesteps == again.timesteps
