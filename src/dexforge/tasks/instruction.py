@@ -432,8 +432,8 @@ def expand_instruction(instruction: str, objects: list[dict], *, seed: int) -> d
     chosen: list[dict | None] = [None] * len(fam.roles)
     for r, (_role, pred) in enumerate(fam.roles):  # named objects first, destinations for the later roles
         # the acted-on object is never a destination ('stack the book on the block' keeps the book on top)
-        order = sorted(pending, key=lambda m: not m.dest) if r > 0 else \
-            ([m for m in pending if not m.dest] or pending)
+        dests = [m for m in pending if m.dest]
+        order = (dests or pending) if r > 0 else ([m for m in pending if not m.dest] or pending)
         for m in order:
             prev = [c for c in chosen[:r] if c is not None]
             fits = [o for o in m.candidates if pred(o) and o not in prev
