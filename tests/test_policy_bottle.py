@@ -90,7 +90,7 @@ def test_freeze_dofs_approach_prior_reaches_the_grasp_pose(bottle_task):
 
     from dexforge.learn.eval import rollout_stage
     from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
-    from dexforge.recipes.priors import PlannedApproach
+    from dexforge.actions.approach import PlannedApproach
     from dexforge.rewards.codegen import load_stage_functions
 
     torch.set_num_threads(1)

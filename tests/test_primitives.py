@@ -101,7 +101,7 @@ def test_stage_env_residual_on_a_grasp_prior():
     from dexforge.control.primitives import Grasp
     from dexforge.learn.ppo import StageEnv
     from dexforge.rewards import StageCode, StageFacts, load_stage_functions
-    from dexforge.rewards.templates import render_obs, render_reward, render_success
+    from dexforge.actions.codegen import render_obs, render_reward, render_success
 
     sim = _apple_sim()
     f = StageFacts(action="grasp", object="apple")

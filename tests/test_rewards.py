@@ -45,7 +45,7 @@ def test_templates_pass_validation_on_real_states(sim, action):
 
 def test_whole_task_reward_sums_sub_actions(sim):
     from dexforge.rewards.codegen import extract_weights
-    from dexforge.rewards.templates import render_reward
+    from dexforge.actions.codegen import render_reward
 
     whole = StageFacts(action="place", object="apple", dest="bowl",
                        actions=[_facts("grasp").to_dict(), _facts("lift").to_dict(), _facts("place").to_dict()])
@@ -59,7 +59,7 @@ BAD = "```python\ndef compute_dense_reward(env, action):\n    d = env.palm_pos[:
 def test_bad_reward_rejected_then_repaired_from_cassette(sim, tmp_path):
     """Record a session whose first reward answer has a wrong term shape, replay it, check the repair."""
     from dexforge.fm import RESPONDERS, get_client
-    from dexforge.rewards import responders
+    from dexforge.actions import responders
 
     cassette = tmp_path / "cassette.jsonl"
     good = responders.answer_reward
@@ -127,7 +127,7 @@ def test_grasp_success_needs_thumb_fingers_and_a_held_object_for_the_stated_time
     import torch
 
     from dexforge.rewards.stage_info import StageFacts
-    from dexforge.rewards.templates import render_success
+    from dexforge.actions.codegen import render_success
 
     src = render_success(StageFacts(action="grasp", object="apple", min_contacts=3, hold_s=0.5))
     ns: dict = {}
@@ -164,7 +164,7 @@ def test_grasp_success_needs_thumb_fingers_and_a_held_object_for_the_stated_time
 
 
 def test_stage_facts_parse_the_hold_time():
-    from dexforge.rewards.stage_info import describe_stage
+    from dexforge.actions.facts import describe_stage
     from dexforge.scene.config import SceneConfig
 
     cfg = SceneConfig(name="t", objects=[{"name": "apple", "asset": "everyday/apple", "pos": [0, 0, 0]}],
@@ -212,7 +212,7 @@ class _FakeEnv(EnvView):
 
 
 def test_move_success_needs_the_object_held_above_the_destination_at_the_target_height():
-    from dexforge.rewards.templates import render_success
+    from dexforge.actions.codegen import render_success
 
     f = StageFacts(action="move", object="apple", dest="bowl", object_size=[0.08] * 3, dest_size=[0.16, 0.16, 0.06],
                    target_height=0.18)
@@ -232,7 +232,8 @@ def test_move_success_needs_the_object_held_above_the_destination_at_the_target_
 
 
 def test_release_success_needs_no_contact_and_the_object_resting_in_the_destination():
-    from dexforge.rewards.templates import REST_STEPS, render_success
+    from dexforge.actions.codegen import render_success
+    from dexforge.actions.release import REST_STEPS
 
     f = StageFacts(action="release", object="apple", dest="bowl", object_size=[0.08] * 3, dest_size=[0.16, 0.16, 0.06])
     env = _FakeEnv()

@@ -7,6 +7,8 @@ from pathlib import Path
 import typer
 
 MODE_HELP = "no_subgoal | subgoals | freeze_dofs | motion_planning (default; GenDexHand Figure 4 modes)."
+PRIOR_HELP = ("RL stages' prior: tuned (default: the action's tuned primitive + PPO residual) | generic (the "
+              "primitive without per-task constants) | none (PPO alone).")
 
 
 def _threads() -> None:
@@ -25,6 +27,7 @@ def register(app: typer.Typer) -> None:
         resume: bool = typer.Option(False, "--resume", help="Continue models and step counts; reuse accepted code."),
         llm: str = typer.Option(None, "--llm", help="Model backend (heuristic | openai:<m> | anthropic:<m> | replay:<f>)."),
         seed: int = typer.Option(0, "--seed"),
+        prior: str = typer.Option("tuned", "--prior", help=PRIOR_HELP),
         json_out: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
     ):
         """Generate each stage's reward/success/observation code, plan or train it, chain the stages."""
@@ -35,7 +38,7 @@ def register(app: typer.Typer) -> None:
         _threads()
         try:
             r = TaskRunner(task_dir, TrainOptions(mode=mode, timesteps=timesteps, num_envs=num_envs, resume=resume,
-                                                  llm=llm, seed=seed, progress=not json_out))
+                                                  llm=llm, seed=seed, progress=not json_out, prior=prior))
             m = r.train()
         except DexforgeError as exc:
             fail(str(exc))
@@ -43,8 +46,9 @@ def register(app: typer.Typer) -> None:
             echo_json(m)
         else:
             for row in m["stages"]:
+                base = f" (prior alone {row['prior_success_rate']:.2f})" if "prior_success_rate" in row else ""
                 typer.echo(f"{row['stage']}: {row['method']} [{row['control_mode']}] start->success "
-                           f"{row['pool_success_rate']:.2f}, env steps {row['env_steps']}")
+                           f"{row['pool_success_rate']:.2f}{base}, env steps {row['env_steps']}")
             typer.echo(f"models and code under {r.out}")
 
     @app.command("eval")
@@ -110,6 +114,9 @@ def register(app: typer.Typer) -> None:
         collect_n: int = typer.Option(16, "--collect", min=0, help="Successful trajectories to collect (0: skip)."),
         llm: str = typer.Option(None, "--llm"),
         resume: bool = typer.Option(False, "--resume"),
+        prior: str = typer.Option("tuned", "--prior", help=PRIOR_HELP),
+        robot: str = typer.Option(None, "--robot", help="Robot of the generated task (ur10e_shadow | franka_leap "
+                                                        "...; default: generation's)."),
         json_out: bool = typer.Option(False, "--json"),
     ):
         """generate -> train -> eval -> collect, with videos, curves and report.html under --out."""
@@ -121,7 +128,7 @@ def register(app: typer.Typer) -> None:
         try:
             res = run_instruction(RunOptions(instruction=instruction, out=out, mode=mode, timesteps=timesteps,
                                              num_envs=num_envs, episodes=episodes, collect=collect_n, llm=llm,
-                                             resume=resume, progress=not json_out))
+                                             resume=resume, progress=not json_out, prior=prior, robot=robot))
         except DexforgeError as exc:
             fail(str(exc))
         if json_out:

@@ -28,7 +28,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from dexforge.utils.quat import quat_conj, quat_mul
+from dexforge.utils.quat import quat_error as _quat_err
+from dexforge.utils.quat import quat_from_axis_angle_batch as _axis_angle_quat
+from dexforge.utils.quat import quat_mul
+from dexforge.utils.quat import quat_rotate as _rotate
+from dexforge.utils.quat import quat_slerp as _slerp
 
 
 @dataclass(frozen=True)
@@ -62,42 +66,6 @@ class PrimitiveConfig:
     """Integral gain of the palm tracking (per control step, on the joint-space step): removes the steady
     error a P step on the measured joints leaves against gravity sag (~2 cm on a sideways-reaching UR10e);
     0 = P only."""
-
-
-def _quat_err(q_des: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Axis-angle [n, 3] rotating ``q`` onto ``q_des`` (world frame)."""
-    d = quat_mul(q_des, quat_conj(q))  # [n, 4]
-    d = d * np.where(d[:, :1] < 0, -1.0, 1.0)
-    s = np.linalg.norm(d[:, 1:], axis=-1, keepdims=True)
-    ang = 2 * np.arctan2(s, d[:, :1])
-    return np.where(s > 1e-9, d[:, 1:] / np.maximum(s, 1e-12) * ang, 0.0)
-
-
-def _slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Spherical interpolation [n, 4] between quaternions [n, 4] at fractions ``u`` [n]."""
-    dot = (q0 * q1).sum(-1, keepdims=True)
-    q1 = np.where(dot < 0, -q1, q1)
-    dot = np.abs(dot).clip(-1, 1)
-    th = np.arccos(dot)
-    s = np.sin(th)
-    u = u[:, None]
-    a = np.where(s > 1e-6, np.sin((1 - u) * th) / np.maximum(s, 1e-9), 1 - u)
-    b = np.where(s > 1e-6, np.sin(u * th) / np.maximum(s, 1e-9), u)
-    q = a * q0 + b * q1
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def _axis_angle_quat(axis: np.ndarray, ang: np.ndarray) -> np.ndarray:
-    """Quaternions [n, 4] of rotations by ``ang`` [n] about unit ``axis`` [n, 3]."""
-    h = ang[:, None] / 2
-    return np.concatenate([np.cos(h), np.sin(h) * axis], -1)
-
-
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors ``v`` [n, 3] by quaternions ``q`` [n, 4]."""
-    w, u = q[:, :1], q[:, 1:]
-    t = 2 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
 
 
 class PalmController:
@@ -443,17 +411,31 @@ class Release(Primitive):
 
 
 class Rotate(_Squeeze):
-    """The palm turns by ``angle`` rad about its own normal while squeezing."""
+    """The palm turns by ``angle`` rad while squeezing: about its own normal (``tilt=False``), or, to tilt a held
+    object (pour), about a horizontal axis: the palm normal's horizontal direction when the palm faces sideways
+    (|normal_z| < 0.7), else the world x axis."""
 
-    def __init__(self, sim, angle: float, cfg=None, *, point_fn=None):
+    def __init__(self, sim, angle: float, cfg=None, *, point_fn=None, tilt: bool = False):
         super().__init__(sim, cfg)
         self.point_fn = point_fn
         self.angle = float(angle)
+        self.tilt = bool(tilt)
+
+    def axis(self, q0: np.ndarray) -> np.ndarray:
+        """Rotation axes [N, 3] (world) for start palm orientations ``q0`` [N, 4]."""
+        normal = _rotate(q0, np.tile([0.0, 0.0, 1.0], (len(q0), 1)))  # [N, 3]
+        if not self.tilt:
+            return normal
+        flat = normal.copy()
+        flat[:, 2] = 0.0
+        side = np.abs(normal[:, 2]) < 0.7
+        x = np.tile([1.0, 0.0, 0.0], (len(q0), 1))
+        out = np.where(side[:, None], flat, x)
+        return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
     def palm_goal(self, u):
         q0 = self.start_palm[:, 3:]
-        normal = _rotate(q0, np.tile([0.0, 0.0, 1.0], (len(q0), 1)))
-        return self.start_palm[:, :3], quat_mul(_axis_angle_quat(normal, self.angle * u), q0)
+        return self.start_palm[:, :3], quat_mul(_axis_angle_quat(self.axis(q0), self.angle * u), q0)
 
 
 class Press(Primitive):

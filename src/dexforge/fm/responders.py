@@ -21,7 +21,7 @@ Responder = Callable[[FMRequest], str]
 RESPONDER_MODULES: list[str] = [
     "dexforge.fm.builtin_responders",
     "dexforge.tasks.responders",
-    "dexforge.rewards.responders",
+    "dexforge.actions.responders",
     "dexforge.grasp.responders",
     "dexforge.goals.responders",
     "dexforge.diffusion.responders",

@@ -68,7 +68,7 @@ def rollout_stage(stage: StageEnv, pool: np.ndarray, *, policy: Callable[[np.nda
                   plan_target: dict | list | None = None, record: bool = False,
                   plan_library: dict[str, Any] | None = None) -> StageRollout:
     """Run the stage once from every row of ``pool`` [M, S] with ``policy`` (RL) or ``plan_target`` (MP: a
-    stage target dict or a list of :class:`~dexforge.recipes.priors.PlanSegment`).
+    stage target dict or a list of :class:`~dexforge.control.segments.PlanSegment`).
 
     ``plan_library``: per segment name a :class:`~dexforge.learn.plan_reuse.PlanLibrary` (created on first
     use, kept by the caller across calls) so randomized worlds reuse shifted plans; None plans every distinct
@@ -140,12 +140,12 @@ def rollout_stage(stage: StageEnv, pool: np.ndarray, *, policy: Callable[[np.nda
 
 
 def _segments(target) -> list:
-    """Plan segments of an MP stage: a list of :class:`~dexforge.recipes.priors.PlanSegment`, or one stage
+    """Plan segments of an MP stage: a list of :class:`~dexforge.control.segments.PlanSegment`, or one stage
     target dict (planned as in :func:`~dexforge.control.motion_planning.plan_stage`)."""
     if isinstance(target, list):
         return target
     from dexforge.control.targets import resolve_target_pose
-    from dexforge.recipes.priors import PlanSegment
+    from dexforge.control.segments import PlanSegment
 
     return [PlanSegment(lambda sim, w: resolve_target_pose(sim.scene, sim.world_data(w), target),
                         list(target.get("ignore_objects", ())), "goal")]

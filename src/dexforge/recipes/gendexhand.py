@@ -1,6 +1,8 @@
-"""GenDexHand policy generation: per-stage generated reward/success/observation code, motion planning or
-PPO per stage, chaining through stored physics states, the four ablation modes (paper Figure 4), evaluation
-and trajectory collection.
+"""GenDexHand policy generation: the task runner (options, the stages a mode runs, each stage's environment,
+prior and generated code). The other parts live beside it: stage running (:mod:`.gendexhand_train`), chaining
+and evaluation (:mod:`.gendexhand_chain`), collection (:mod:`.gendexhand_collect`), the report
+(:mod:`.gendexhand_report`) and ``dexforge run`` (:mod:`.gendexhand_run`). Atomic actions (reward code,
+priors, plan segments, control modes) come from the registry (:mod:`dexforge.actions`).
 
 Modes (:data:`MODES`):
 
@@ -30,10 +32,12 @@ from typing import Any
 
 import numpy as np
 
+from dexforge.actions.facts import describe_stage
+from dexforge.actions.stage import check_prior, consistent_mode
 from dexforge.errors import ConfigError, DexforgeError
 from dexforge.learn.ppo import PPOConfig, StageEnv
 from dexforge.rewards.codegen import StageCode, StagePrompt, generate_stage_code, load_stage_functions
-from dexforge.rewards.stage_info import StageFacts, describe_stage
+from dexforge.rewards.stage_info import StageFacts
 from dexforge.utils.io import atomic_write_json, atomic_write_text
 
 MODES = ("no_subgoal", "subgoals", "freeze_dofs", "motion_planning")
@@ -49,6 +53,14 @@ COLLECT_RESET_OFFSET = 1_000_000
 
 class PolicyError(DexforgeError):
     """Training / evaluation of a task cannot proceed (no stages, missing models, empty start pool)."""
+
+
+class StageFailedError(PolicyError):
+    """A stage succeeded in none of its start worlds: the run stops (``stage``, ``reason``, ``hint``)."""
+
+    def __init__(self, stage: str, reason: str, hint: str):
+        self.stage, self.reason, self.hint = stage, reason, hint
+        super().__init__(f"stage '{stage}' succeeded in no world: {reason}. Try: {hint}")
 
 
 @dataclass
@@ -71,15 +83,21 @@ class TrainOptions:
     resume: bool = False
     """Continue: reuse accepted code, continue PPO models and their step counts."""
     progress: bool = True
-    """Progress bar during PPO."""
+    """Progress bar during PPO (progress lines on stderr for every stage either way, see ``log``)."""
+    log: bool = True
+    """Print one progress line per stage step (code, planning, PPO, pool rollouts) to stderr, flushed, so
+    progress shows when stdout is not a terminal."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     weights: dict[str, dict[str, float]] = field(default_factory=dict)
     """Per stage name: reward term weights overriding the code's ``WEIGHTS``."""
-    prior: bool = True
-    """RL stages act as a bounded joint residual on the stage's primitive (:func:`~dexforge.recipes.priors.
-    primitive_for`; ``no_subgoal``: the primitives chained on a schedule); zero residual = the primitive."""
-    residual_scale: tuple[float, float] = (0.02, 0.15)
-    """Residual at action 1 (rad) for (arm joints, other joints)."""
+    prior: str = "tuned"
+    """``tuned``: RL stages act as a bounded joint residual on the action's tuned primitive
+    (:func:`dexforge.actions.stage.primitive_for`; ``no_subgoal``: the primitives chained on a schedule; zero
+    residual = the primitive); ``generic``: on the primitive without per-task constants; ``none``: PPO alone
+    (``True``/``False`` are read as tuned/none)."""
+    residual_scale: tuple[float, float] | None = None
+    """Residual at action 1 (rad) for (arm joints, other joints); None: each action's
+    ``default_config().residual_scale``."""
     ee_control: bool = False
     """Without a prior: RL stages that move the arm act in palm-space deltas (``ee_delta``, IK per step)
     instead of joint deltas; hand-only stages always use joint deltas."""
@@ -111,8 +129,11 @@ def _pregrasp_flags(facts: list[StageFacts]) -> list[bool]:
     return [k + 1 < len(facts) and facts[k + 1].action == "grasp" for k in range(len(facts))]
 
 
-def mode_stages(cfg, mode: str, sim) -> list[RunStage]:
-    """The stages ``mode`` runs for the task ``cfg`` (SceneConfig with ``stages``)."""
+def mode_stages(cfg, mode: str, sim, *, prior: str = "tuned") -> list[RunStage]:
+    """The stages ``mode`` runs for the task ``cfg`` (SceneConfig with ``stages``).
+
+    An RL stage whose prior moves the palm through the arm never runs in a mode that freezes the arm
+    (:func:`~dexforge.actions.stage.consistent_mode`: ``hand`` / ``three_finger`` become ``both``)."""
     if mode not in MODES:
         raise ConfigError(f"unknown mode '{mode}' (modes: {', '.join(MODES)})", "mode")
     if not cfg.stages:
@@ -130,8 +151,8 @@ def mode_stages(cfg, mode: str, sim) -> list[RunStage]:
     for st, f, pg in zip(cfg.stages, facts, _pregrasp_flags(facts), strict=True):
         method = st.method if mode == "motion_planning" else "RL"
         control = "both" if mode == "subgoals" else st.control_joint
-        if method == "RL" and mode != "motion_planning" and st.method == "motion_planning":
-            control = "both" if mode == "subgoals" else st.control_joint
+        if method == "RL":
+            control = consistent_mode(f.action, control, prior=prior)
         out.append(RunStage(st.name or st.instruction, st.instruction, method, control, STAGE_STEPS,
                             str(st.success or ""), st.target, f, pregrasp=pg))
     return out
@@ -142,15 +163,15 @@ def _action_type(rs: RunStage, opts: TrainOptions, sim) -> str:
 
     arm = set(sim.layout.groups.get("arm", np.zeros(0)).tolist())
     moves_arm = bool(arm & set(free_joints(sim.layout, rs.control_mode).tolist()))
-    return "ee_delta" if (opts.ee_control and not opts.prior and moves_arm and rs.method == "RL") else "delta"
+    return "ee_delta" if (opts.ee_control and opts.prior == "none" and moves_arm and rs.method == "RL") else "delta"
 
 
 def _targets_for_pool(sim, rs: RunStage, pool: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Target palm pose [M, 3], [M, 4] for each start state (:func:`~dexforge.recipes.priors.stage_goal`:
+    """Target palm pose [M, 3], [M, 4] for each start state (:func:`~dexforge.actions.goals.stage_goal`:
     the grasp pose for approach stages; it moves with the objects)."""
     if not rs.target:
         return None
-    from dexforge.recipes.priors import stage_goal
+    from dexforge.actions.goals import stage_goal
 
     m, n = len(pool), sim.num_envs
     pos, quat = np.zeros((m, 3)), np.zeros((m, 4))
@@ -173,6 +194,8 @@ class TaskRunner:
     """Runs one task directory in one mode: code generation, training, chaining, evaluation, collection."""
 
     def __init__(self, task_dir: str | Path, opts: TrainOptions | None = None, *, client=None):
+        from dataclasses import replace
+
         from dexforge.scene.io import load_scene
         from dexforge.sim import BatchSim
 
@@ -180,11 +203,12 @@ class TaskRunner:
         if not (self.task_dir / "task.yaml").is_file():
             raise PolicyError(f"{self.task_dir} has no task.yaml (expected a task directory from `dexforge generate`)")
         self.opts = opts or TrainOptions()
+        self.opts = replace(self.opts, prior=check_prior(self.opts.prior))
         self.cfg = load_scene(self.task_dir / "task.yaml")
         self.out = self.task_dir / "policy" / self.opts.mode
         self.out.mkdir(parents=True, exist_ok=True)
         self.sim = BatchSim.from_scene(self.cfg, self.opts.num_envs, seed=self.opts.seed)
-        self.stages = mode_stages(self.cfg, self.opts.mode, self.sim)
+        self.stages = mode_stages(self.cfg, self.opts.mode, self.sim, prior=self.opts.prior)
         self._client = client
         self.init_state = self.sim.get_state()[:1].copy()  # [1, S] (scene reset; randomised per world on reset)
         lay = self.sim.layout
@@ -214,20 +238,29 @@ class TaskRunner:
             # its own target pose), so PPO sees as many worlds as the training pool has
             pool = self._reset_pool(max(self.opts.pool_episodes, self.sim.num_envs))
         targets = _targets_for_pool(self.sim, rs, pool) if (pool is not None and rs.target) else None
-        prior = self.primitive_for(k) if (rs.method == "RL" and self.opts.prior) else None
+        prior = self.primitive_for(k) if (rs.method == "RL" and self.opts.prior != "none") else None
         return StageEnv(self.sim, fns, control_mode=rs.control_mode, episode_steps=rs.episode_steps,
                         start_states=pool, targets=targets, seed=self.opts.seed + k, prior=prior,
-                        residual_scale=tuple(self.opts.residual_scale))
+                        residual_scale=self.residual_scale(k))
+
+    def residual_scale(self, k: int) -> tuple[float, float]:
+        """(arm, other joints) residual at action 1 of stage ``k``: the option, else the action's default."""
+        if self.opts.residual_scale is not None:
+            return tuple(self.opts.residual_scale)
+        from dexforge.actions.stage import residual_scale
+
+        return residual_scale(self.stages[k].facts.action)
 
     def primitive_for(self, k: int):
         """The primitive prior of stage ``k`` (every mode; ``no_subgoal``: the stage primitives on a schedule)."""
-        from dexforge.recipes.priors import primitive_for
+        from dexforge.actions.stage import primitive_for
 
-        return primitive_for(self.sim, self.stages[k], self.init_q)
+        prior = self.opts.prior if self.opts.prior != "none" else "tuned"
+        return primitive_for(self.sim, self.stages[k], self.init_q, prior=prior)
 
     def plan_for(self, k: int):
-        """Plan segments of motion-planning stage ``k`` (stand-off, then final approach / lift, then carry)."""
-        from dexforge.recipes.priors import plan_segments
+        """Plan segments of motion-planning stage ``k`` (its action module's segments)."""
+        from dexforge.actions.stage import plan_segments
 
         return plan_segments(self.stages[k])
 
@@ -282,7 +315,7 @@ class TaskRunner:
         rs = self.stages[k]
         prompt = StagePrompt(rs.name, rs.instruction, self.cfg.instruction or rs.instruction, rs.control_mode,
                              dump_scene(self.cfg), rs.success_text, self.previous_success(k), rs.facts)
-        from dexforge.rewards.templates import render_obs, render_reward, render_success
+        from dexforge.actions.codegen import render_obs, render_reward, render_success
 
         boot = StageCode(render_reward(rs.facts), render_success(rs.facts), render_obs(rs.facts))
         env = self.stage_env(k, pool, fns=load_stage_functions(boot))  # real start states for validation
@@ -293,98 +326,26 @@ class TaskRunner:
             atomic_write_text(sdir / name, src)
         return code
 
-    # ------------------------------------------------------------------------------------------ train
+    # ------------------------------------------------------------------------------- train / chain / collect
+    def log(self, msg: str) -> None:
+        """One progress line on stderr (flushed), when ``opts.log``."""
+        if self.opts.log:
+            import sys
+
+            print(f"[dexforge {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
     def train(self) -> dict[str, Any]:
-        """Every stage in order: code, MP execution or PPO, then the successful end states for the next."""
-        from dexforge.learn.eval import rollout_stage
-        from dexforge.learn.train import StagePolicy, train_stage
+        """Every stage in order (:func:`~dexforge.recipes.gendexhand_train.train_stages`)."""
+        from dexforge.recipes.gendexhand_train import train_stages
 
-        t0 = time.perf_counter()
-        rows, total_steps = [], 0
-        steps_per_stage = self.opts.timesteps * (len(self.cfg.stages) if self.opts.mode == "no_subgoal" else 1)
-        for k, rs in enumerate(self.stages):
-            sdir = self.stage_dir(k)
-            pool = self.start_pool(k)
-            code = self.generate_code(k, pool)
-            fns = load_stage_functions(code, self.opts.weights.get(rs.name))
-            env = self.stage_env(k, pool, fns)
-            row: dict[str, Any] = {"stage": rs.name, "method": rs.method, "control_mode": rs.control_mode,
-                                   "action_type": self.sim.control.action_type}
-            train_steps = 0
-            if rs.method == "RL":
-                res = train_stage(env, sdir, timesteps=steps_per_stage, cfg=self.opts.ppo, resume=self.opts.resume,
-                                  seed=self.opts.seed + k, progress=self.opts.progress,
-                                  checkpoint_every=max(steps_per_stage // 4, 1))
-                train_steps = res.new_timesteps
-                row.update(timesteps=res.timesteps, train_seconds=round(res.seconds, 1))
-            m = max(self.opts.pool_episodes, 1)
-            pool_in = self._reset_pool(m) if pool is None else pool[np.arange(m) % len(pool)]
-            env = self.stage_env(k, pool_in, fns)
-            if rs.method == "RL":
-                ro = rollout_stage(env, pool_in, policy=StagePolicy(sdir))
-            else:
-                ro = rollout_stage(env, pool_in, plan_target=self.plan_for(k), plan_library=self.plan_library(k))
-                row["plan_failures"] = ro.plan_failures[:3]
-            ends = ro.end_states[ro.success]
-            sdir.mkdir(parents=True, exist_ok=True)
-            np.save(sdir / "end_states.npy", ends)
-            total_steps += train_steps + ro.env_steps
-            row.update(pool_success_rate=round(ro.success_rate, 4), pool_successes=int(ro.success.sum()),
-                       env_steps=train_steps + ro.env_steps)
-            atomic_write_json(sdir / "stage.json", row)
-            rows.append(row)
-            if len(ends) == 0:
-                row["chain_broken"] = True
-                break
-        metrics = {"mode": self.opts.mode, "stages": rows, "train_env_steps": total_steps,
-                   "train_seconds": round(time.perf_counter() - t0, 1),
-                   "completed_stages": sum(1 for r in rows if r["pool_successes"] > 0), "num_stages": len(self.stages)}
-        self._update_metrics(train=metrics)
-        return metrics
+        return train_stages(self)
 
-    # ------------------------------------------------------------------------------------------- eval
     def chain(self, episodes: int, *, record: bool = False, zero_residual: bool = False,
               reset_offset: int = 0) -> dict[str, Any]:
-        """Run the whole chain from ``episodes`` scene resets; per-stage and task success.
+        """The whole chain from ``episodes`` scene resets (:func:`~dexforge.recipes.gendexhand_chain.chain`)."""
+        from dexforge.recipes.gendexhand_chain import chain
 
-        ``zero_residual``: RL stages act with action 0 (with the default prior: the primitive alone) instead of
-        their trained policy. ``reset_offset``: first reset seed offset (distinct worlds per collection batch).
-        """
-        from dexforge.learn.eval import rollout_stage, zero_policy
-        from dexforge.learn.train import StagePolicy
-
-        pool = self._reset_pool(episodes, offset=reset_offset)
-        alive = np.arange(episodes)  # episode id of each pool row
-        per_stage, env_steps = [], 0
-        trajs: dict[int, list[dict[str, np.ndarray]]] = {i: [] for i in range(episodes)}
-        for k, rs in enumerate(self.stages):
-            if len(pool) == 0:
-                per_stage.append({"stage": rs.name, "entered": 0, "succeeded": 0, "success_rate": 0.0})
-                continue
-            env = self.stage_env(k, pool)
-            if rs.method == "RL":
-                if zero_residual:
-                    pol = zero_policy(env.action_dim)
-                elif not (self.stage_dir(k) / "model.zip").is_file():
-                    raise PolicyError(f"stage {k} ({rs.name}) has no trained model; run `dexforge train` first")
-                else:
-                    pol = StagePolicy(self.stage_dir(k))
-                ro = rollout_stage(env, pool, policy=pol, record=record)
-            else:
-                ro = rollout_stage(env, pool, plan_target=self.plan_for(k), record=record,
-                                   plan_library=self.plan_library(k))
-            env_steps += ro.env_steps
-            per_stage.append({"stage": rs.name, "method": rs.method, "entered": int(len(pool)),
-                              "succeeded": int(ro.success.sum()), "success_rate": round(ro.success_rate, 4)})
-            if record and ro.traj is not None:
-                for r, ep in enumerate(alive):
-                    trajs[int(ep)].append(ro.traj[r])
-            pool, alive = ro.end_states[ro.success], alive[ro.success]
-        out = {"episodes": int(episodes), "success_rate": round(len(alive) / max(episodes, 1), 4),
-               "per_stage": per_stage, "env_steps": int(env_steps)}
-        if record:
-            out["_trajs"] = {int(e): trajs[int(e)] for e in alive}
-        return out
+        return chain(self, episodes, record=record, zero_residual=zero_residual, reset_offset=reset_offset)
 
     def _reset_pool(self, m: int, offset: int = 0) -> np.ndarray:
         """``m`` scene-reset states (randomization applied per world; ``offset`` shifts the reset seeds)."""
@@ -401,61 +362,11 @@ class TaskRunner:
         self._update_metrics(eval=res)
         return res
 
-    def collect(self, n_success: int, dataset_id: str, *, max_episodes: int | None = None,
-                batch: int | None = None, progress: bool = False,
-                max_seconds: float | None = None) -> dict[str, Any]:
-        """Chain rollouts until ``n_success`` successful whole-task episodes; export them as a Minari dataset.
+    def collect(self, n_success: int, dataset_id: str, **kw) -> dict[str, Any]:
+        """Successful whole-task episodes as a Minari dataset (:func:`~dexforge.recipes.gendexhand_collect.collect`)."""
+        from dexforge.recipes.gendexhand_collect import collect
 
-        ``batch``: episodes per chain call (default: the sim's worlds); every call starts from fresh resets.
-        ``max_seconds``: stop starting new batches after this wall time (``complete`` False if N is not met).
-        """
-        import gymnasium as gym
-
-        from dexforge.learn.datasets import EpisodeRecord, export_minari
-
-        t0 = time.perf_counter()
-        episodes: list[EpisodeRecord] = []
-        env_steps, tried = 0, 0
-        limit = max_episodes or max(4 * n_success, self.sim.num_envs)
-        batch = max(int(batch or self.sim.num_envs), 1)
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=n_success, desc="collect", unit="ep")
-        while len(episodes) < n_success and tried < limit:
-            if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
-                break
-            res = self.chain(min(batch, limit - tried), record=True, reset_offset=COLLECT_RESET_OFFSET + tried)
-            env_steps += res["env_steps"]
-            tried += res["episodes"]
-            before = len(episodes)
-            for parts in res["_trajs"].values():
-                episodes.append(_join(parts, len(episodes)))
-                if len(episodes) >= n_success:
-                    break
-            if bar is not None:
-                bar.update(len(episodes) - before)
-                bar.set_postfix(tried=tried, env_steps=env_steps)
-        if bar is not None:
-            bar.close()
-        t_roll = time.perf_counter() - t0
-        if not episodes:
-            raise PolicyError(f"no successful episode in {tried} chained rollouts; train longer before collecting")
-        d_obs = episodes[0].observations.shape[1]
-        d_act = episodes[0].actions.shape[1]
-        lim = self.sim.robot_joint_limits
-        ds = export_minari(
-            dataset_id, episodes,
-            observation_space=gym.spaces.Box(-np.inf, np.inf, (d_obs,), np.float32),
-            action_space=gym.spaces.Box(lim[:, 0].astype(np.float32), lim[:, 1].astype(np.float32), (d_act,), np.float32),
-            task=self.cfg.instruction, env_steps=env_steps,
-            extra_metadata={"mode": self.opts.mode, "action": "joint position targets [J]", "episodes_tried": tried},
-        )
-        out = {"dataset_id": dataset_id, "episodes": len(episodes), "complete": len(episodes) >= n_success,
-               "env_steps": int(env_steps), "episodes_tried": int(tried), "total_episodes": int(ds.total_episodes),
-               "rollout_seconds": round(t_roll, 1), "seconds": round(time.perf_counter() - t0, 1),
-               "plans": self.plan_stats()}
+        out = collect(self, n_success, dataset_id, **kw)
         self._update_metrics(collect=out)
         return out
 
@@ -467,24 +378,6 @@ class TaskRunner:
         rd.update_metrics(**kw)
 
 
-def _join(parts: list[dict[str, np.ndarray]], idx: int):
-    """Concatenate per-stage trajectories of one episode into an EpisodeRecord (Minari layout)."""
-    from dexforge.learn.datasets import EpisodeRecord
-
-    obs = [parts[0]["obs"]] + [p["obs"][1:] for p in parts[1:]]
-    st = [parts[0]["states"]] + [p["states"][1:] for p in parts[1:]]
-    acts = np.concatenate([p["targets"] for p in parts if len(p["targets"])])
-    rew = np.concatenate([p["rewards"] for p in parts])
-    t = len(acts)
-    term = np.zeros(t, dtype=bool)
-    term[-1] = True
-    success = np.zeros(t + 1, dtype=bool)
-    success[-1] = True
-    return EpisodeRecord(observations=np.concatenate(obs).astype(np.float32), actions=acts.astype(np.float32),
-                         rewards=rew, terminations=term, truncations=np.zeros(t, dtype=bool),
-                         infos={"state": np.concatenate(st), "success": success}, env_id=idx, seed=None)
-
-
 def _plain(v):
     if isinstance(v, dict):
         return {str(k): _plain(x) for k, x in v.items()}
@@ -493,158 +386,15 @@ def _plain(v):
     return v
 
 
-# ---------------------------------------------------------------------------------------- dexforge run
+def __getattr__(name: str):
+    """``RunOptions``, ``run_instruction`` and ``write_run_report`` moved to their own modules; importing them
+    from here keeps working (lazily: those modules import this one)."""
+    if name in ("RunOptions", "run_instruction"):
+        from dexforge.recipes import gendexhand_run
 
+        return getattr(gendexhand_run, name)
+    if name == "write_run_report":
+        from dexforge.recipes import gendexhand_report
 
-@dataclass
-class RunOptions:
-    """Options of ``dexforge run``: generate -> train -> eval -> collect, with a report."""
-
-    instruction: str
-    out: Path
-    mode: str = "motion_planning"
-    timesteps: int = 30_000
-    """PPO env steps per RL stage (the default budget targets ~10 minutes on a 2-core CPU)."""
-    num_envs: int = 32
-    episodes: int = 32
-    """Evaluation episodes."""
-    collect: int = 16
-    """Successful trajectories to collect into a Minari dataset (0 skips collection)."""
-    llm: str | None = None
-    resume: bool = False
-    progress: bool = True
-    seed: int = 0
-
-
-def run_instruction(opts: RunOptions) -> dict[str, Any]:
-    """The main job: one task from ``instruction`` through to a policy, its evaluation and a dataset."""
-    from dexforge.report import RunDir
-    from dexforge.tasks.pipeline import GenerateOptions, generate_tasks
-
-    out = Path(opts.out)
-    rd = RunDir(out)
-    rd.write_config({"command": "run", **_plain({k: str(v) if isinstance(v, Path) else v for k, v in asdict(opts).items()})})
-    t0 = time.perf_counter()
-    gen_dir = out / "tasks"
-    summary = generate_tasks(GenerateOptions(out=gen_dir, instruction=opts.instruction, llm=opts.llm, seed=opts.seed,
-                                             resume=opts.resume))
-    ok = [t for t in summary.tasks if t.error is None]
-    if not ok:
-        raise PolicyError(f"task generation failed: {summary.tasks[0].error if summary.tasks else 'no task'}")
-    task_dir = gen_dir / ok[0].task_dir
-    t_gen = time.perf_counter() - t0
-    runner = TaskRunner(task_dir, TrainOptions(mode=opts.mode, timesteps=opts.timesteps, num_envs=opts.num_envs,
-                                               llm=opts.llm, resume=opts.resume, progress=opts.progress,
-                                               seed=opts.seed))
-    train = runner.train()
-    t_train = time.perf_counter() - t0 - t_gen
-    ev = runner.evaluate(opts.episodes)
-    res: dict[str, Any] = {"task_dir": str(task_dir), "generate_seconds": round(t_gen, 1),
-                           "train_seconds": round(t_train, 1), "train": train, "eval": ev}
-    if opts.collect > 0 and ev["success_rate"] > 0:
-        import os
-
-        os.environ.setdefault("MINARI_DATASETS_PATH", str((out / "datasets").resolve()))
-        ds_id = f"dexforge/{runner.cfg.name.replace('_', '-')}-{opts.mode.replace('_', '-')}-v0"
-        from dexforge.learn.datasets import datasets_root
-
-        if (datasets_root() / ds_id).exists():
-            import shutil
-
-            shutil.rmtree(datasets_root() / ds_id)
-        res["collect"] = runner.collect(opts.collect, ds_id, progress=opts.progress)
-    res["seconds"] = round(time.perf_counter() - t0, 1)
-    try:
-        res["artifacts"] = write_run_report(out, runner, res)
-    except Exception as exc:  # noqa: BLE001 - a missing GL context must not lose the results
-        res["report_error"] = f"{type(exc).__name__}: {exc}"
-    rd.update_metrics(**{k: v for k, v in res.items() if k != "artifacts"})
-    return res
-
-
-def _curve_png(path: Path, series: dict[str, list[float]], title: str) -> Path:
-    """Training curves per logged reward term and the success rate (matplotlib, Agg backend)."""
-    from dexforge.errors import require
-
-    matplotlib = require("matplotlib", "rl")
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    rewards = {k: v for k, v in series.items() if k.startswith("reward/") and len(v) > 0}
-    success = series.get("rollout/success_rate", [])
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2), dpi=100)
-    for key, ys in rewards.items():
-        axes[0].plot(np.arange(1, len(ys) + 1), ys, label=key.removeprefix("reward/"), lw=1.4)
-    axes[0].set_title(f"{title}: reward terms (mean per step)", fontsize=9)
-    axes[0].set_xlabel("PPO update")
-    if rewards:
-        axes[0].legend(fontsize=7, loc="best")
-    axes[1].plot(np.arange(1, len(success) + 1), success, color="tab:green", lw=1.6)
-    axes[1].set_ylim(-0.05, 1.05)
-    axes[1].set_title("success rate (training rollouts)", fontsize=9)
-    axes[1].set_xlabel("PPO update")
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        ax.tick_params(labelsize=7)
-    fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp)
-    plt.close(fig)
-    import os
-
-    os.replace(tmp, path)
-    return path
-
-
-def write_run_report(out: Path, runner: TaskRunner, res: dict[str, Any]) -> dict[str, Any]:
-    """Curves (PNG), one rollout video (MP4) and ``report.html`` in ``out``."""
-    import mujoco
-
-    from dexforge.render import RenderSettings, SceneRenderer, write_video
-    from dexforge.report.html import Section, write_report
-
-    art = out / "artifacts"
-    art.mkdir(parents=True, exist_ok=True)
-    images, videos = [], []
-    for k, rs in enumerate(runner.stages):
-        tj = runner.stage_dir(k) / "training.json"
-        if tj.is_file():
-            hist = json.loads(tj.read_text())["history"]
-            keys = sorted({key for h in hist for key in h if key.startswith("reward/") or key == "rollout/success_rate"})
-            series = {key: [h.get(key, np.nan) for h in hist] for key in keys}
-            series = {key: [v for v in vals if np.isfinite(v)] for key, vals in series.items()}
-            images.append(_curve_png(art / f"curve_{k:02d}_{rs.name}.png", series, rs.name))
-    chain = runner.chain(min(runner.sim.num_envs, 8), record=True)
-    eps = list(chain["_trajs"].values())
-    if eps:
-        states = np.concatenate([eps[0][0]["states"]] + [p["states"][1:] for p in eps[0][1:]])
-    else:  # no success: show the first stage's attempt from a reset
-        states = runner._reset_pool(1)
-    model = runner.sim.model
-    data = mujoco.MjData(model)
-    cams = [c.name for c in runner.cfg.camera_configs()]
-    frames = []
-    with SceneRenderer(model, RenderSettings(width=320, height=240)) as r:
-        for s in states[:: max(1, len(states) // 150)]:
-            mujoco.mj_setState(model, data, s, mujoco.mjtState.mjSTATE_INTEGRATION)
-            mujoco.mj_forward(model, data)
-            # every camera side by side: one view is usually occluded by the arm
-            frames.append(np.concatenate([r.rgb(data, cam) for cam in cams], axis=1))
-    videos.append(write_video(art / "rollout.mp4", frames, fps=20))
-    ev = res["eval"]
-    sections = [
-        Section("Evaluation", text=f"success rate {ev['success_rate']:.3f} over {ev['episodes']} chained episodes",
-                table=ev["per_stage"]),
-        Section("Training", table=[{k: v for k, v in r.items() if k != "plan_failures"} for r in res["train"]["stages"]],
-                images=images),
-        Section("Rollout" + (" (successful)" if eps else " (no successful episode; first attempt)"), videos=videos),
-        Section("Generated code", links=[p for k in range(len(runner.stages))
-                                         for p in sorted(runner.stage_dir(k).glob("*.py"))]),
-    ]
-    if "collect" in res:
-        sections.append(Section("Dataset", table=[res["collect"]]))
-    rep = write_report(out / "report.html", f"dexforge run: {runner.cfg.instruction}", sections,
-                       summary={"mode": runner.opts.mode, "success_rate": ev["success_rate"],
-                                "seconds": res.get("seconds", 0.0)})
-    return {"report": str(rep), "video": str(videos[0]), "curves": [str(p) for p in images]}
+        return gendexhand_report.write_run_report
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -17,8 +17,6 @@ work; ``control_joint`` freezes what a stage does not need (``arm``, ``hand``, `
 
 from __future__ import annotations
 
-import math
-
 from dexforge.scene.config import CONTROL_MODES, STAGE_METHODS, SceneConfig, StageConfig
 from dexforge.tasks.errors import TaskGenError
 from dexforge.tasks.proposal import Proposal
@@ -34,77 +32,41 @@ def _obj(scene: dict, name: str) -> dict:
     raise KeyError(name)
 
 
+def step_action(verb: str, target: str | None, text: str, articulated: bool) -> str:
+    """The registered action (:data:`dexforge.actions.ACTIONS`) a proposal step means: ``rotate`` toward a
+    destination, or "pour / tilt / upside down", is ``pour``; ``push`` / ``close`` of an articulated part is
+    ``close``; a verb the registry lacks is classified from the step's sentence."""
+    from dexforge.actions import ACTIONS, load_actions
+    from dexforge.actions.facts import classify_action
+
+    load_actions()
+    low = text.lower()
+    if verb == "rotate" and (target or any(w in low for w in ("pour", "tilt", "upside down"))):
+        return "pour"
+    if verb in ("close", "push") and articulated:
+        return "close"
+    if verb in ACTIONS:
+        return verb
+    return classify_action("", text or verb)
+
+
 def offline_stages(proposal: dict, scene: dict, objects: dict[str, dict], robot: dict) -> list[dict]:
-    """Rule-based decomposition used by the heuristic ``task_decompose`` responder."""
-    groups = set(robot.get("joint_groups", ()))
-    n_fingers = int(robot.get("num_fingers", 5))
+    """Rule-based decomposition used by the heuristic ``task_decompose`` responder: each proposal step
+    becomes the stage its action module writes (:meth:`dexforge.actions.base.Action.decompose`)."""
+    from dexforge.actions import StepContext, get_action
+
     stages: list[dict] = []
     asset_of = {o["name"]: o["asset"] for o in proposal["objects"]}
-    base = robot.get("base_pos", [-0.5, 0.0, 0.0])
     for i, s in enumerate(proposal["steps"]):
-        act, name, tgt = s["action"], s["object"], s.get("target")
+        verb, name, tgt = s["action"], s["object"], s.get("target")
         info = objects[asset_of[name]]
-        size = [v * float(_obj(scene, name).get("scale", 1.0)) for v in info["size_m"]]
-        joints = info.get("articulated_joints") or []
-        handle_joint = next((j["name"] for j in joints if j.get("handle")), None)
-        word = name.replace("_", " ")
-        st: dict = {"name": f"{i:02d}_{act}_{name}", "instruction": s.get("text") or f"{act} the {word}"}
-        if act == "approach":
-            st.update(method="motion_planning", control_joint="arm")
-            if handle_joint and info["kind"] != "functional":
-                pos = _obj(scene, name)["pos"]
-                d = [base[0] - pos[0], base[1] - pos[1]]
-                n = math.hypot(*d) or 1.0
-                st["target"] = {"object": name, "handle": handle_joint,
-                                "offset": [round(0.08 * d[0] / n, 3), round(0.08 * d[1] / n, 3), 0.0],
-                                "approach": "front"}
-                st["success"] = f"palm within 0.03 m of the pre-grasp pose 0.08 m in front of the {word} handle"
-            else:
-                tall = size[2] > 1.5 * max(size[0], size[1])
-                st["target"] = ({"object": name, "anchor": "center", "offset": [0.0, 0.0, 0.0], "approach": "side"}
-                                if tall else
-                                {"object": name, "anchor": "top", "offset": [0.0, 0.0, 0.10], "approach": "top"})
-                st["success"] = f"palm within 0.03 m and 15 degrees of the pre-grasp pose at the {word}"
-        elif act == "grasp":
-            thin = min(size) < 0.025 or max(size) < 0.05
-            mode = "three_finger" if thin and n_fingers >= 3 else "hand"
-            st.update(method="RL", control_joint=mode,
-                      success=f"at least three fingertips touch the {word}" + (" handle" if joints and info["kind"] != "functional" else "")
-                      + " and it does not slip for 0.5 s")
-        elif act == "lift":
-            st.update(method="RL", control_joint="lift_inspire" if "wrist_lift" in groups else "both",
-                      success=f"the {word} is 0.10 m above its start while held")
-        elif act == "move":
-            dest = tgt or name
-            st.update(method="motion_planning", control_joint="arm",
-                      target={"object": dest, "anchor": "top", "offset": [0.0, 0.0, 0.12], "approach": "top"},
-                      success=f"the {word} is held within 0.04 m (horizontally) above the {dest.replace('_', ' ')}")
-        elif act == "release":
-            st.update(method="RL", control_joint="hand",
-                      success=f"the {word} rests " + (f"in/on the {tgt.replace('_', ' ')}" if tgt else "on the table")
-                      + " and no fingertip touches it")
-        elif act in ("open", "pull"):
-            slide = any(j["type"] == "slide" for j in joints)
-            st.update(method="RL", control_joint="arm_two_finger" if slide else "both",
-                      success=f"{handle_joint or 'the joint'} of the {word} is at least 60% open")
-        elif act in ("close", "push") and joints:
-            st.update(method="RL", control_joint="arm",
-                      success=f"{handle_joint or 'the joint'} of the {word} is within 5% of closed")
-        elif act == "push":
-            st.update(method="RL", control_joint="arm",
-                      success=f"the {word} is within 0.10 m of the {(tgt or 'goal').replace('_', ' ')} without being lifted")
-        elif act == "rotate":
-            if tgt:  # pouring: wrist rotation with the grip held
-                st.update(method="RL", control_joint="both",
-                          success=f"the {word} is tilted more than 90 degrees above the {tgt.replace('_', ' ')}")
-            else:
-                st.update(method="RL", control_joint="hand",
-                          success=f"the {word} turned at least 90 degrees about the vertical while held")
-        elif act == "press":
-            st.update(method="RL", control_joint="three_finger" if n_fingers >= 3 else "hand",
-                      success=f"the {info.get('activation_joint', 'button')} of the {word} passes its activation threshold")
-        else:
-            st.update(method="RL", control_joint="both", success=f"{act} of the {word} completed")
+        oc = _obj(scene, name)
+        size = [v * float(oc.get("scale", 1.0)) for v in info["size_m"]]
+        ctx = StepContext(index=i, verb=verb, object=name, target=tgt, text=str(s.get("text") or ""), info=info,
+                          size=size, pos=list(oc["pos"]), robot=robot)
+        act = step_action(verb, tgt, ctx.text, bool(ctx.joints))
+        st: dict = {"name": f"{i:02d}_{act}_{name}", "instruction": ctx.text or f"{verb} the {ctx.word}"}
+        st.update(get_action(act).decompose(ctx))
         stages.append(st)
     return stages
 

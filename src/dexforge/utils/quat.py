@@ -67,3 +67,32 @@ def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotation angle (rad) between orientations a and b. [..., 4] -> [...]."""
     d = np.abs(np.sum(np.asarray(a) * np.asarray(b), axis=-1))
     return 2.0 * np.arccos(np.clip(d, -1.0, 1.0))
+
+
+def quat_from_axis_angle_batch(axis: np.ndarray, ang: np.ndarray) -> np.ndarray:
+    """Quaternions [n, 4] of rotations by ``ang`` [n] (rad) about unit axes ``axis`` [n, 3]."""
+    h = np.asarray(ang, dtype=float)[:, None] / 2
+    return np.concatenate([np.cos(h), np.sin(h) * np.asarray(axis, dtype=float)], -1)
+
+
+def quat_error(q_des: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Axis-angle [n, 3] (world frame) rotating ``q`` [n, 4] onto ``q_des`` [n, 4] (shortest way)."""
+    d = quat_mul(q_des, quat_conj(q))  # [n, 4]
+    d = d * np.where(d[:, :1] < 0, -1.0, 1.0)
+    s = np.linalg.norm(d[:, 1:], axis=-1, keepdims=True)
+    ang = 2 * np.arctan2(s, d[:, :1])
+    return np.where(s > 1e-9, d[:, 1:] / np.maximum(s, 1e-12) * ang, 0.0)
+
+
+def quat_slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Spherical interpolation [n, 4] between quaternions [n, 4] at fractions ``u`` [n] (shortest arc)."""
+    dot = (q0 * q1).sum(-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)
+    dot = np.abs(dot).clip(-1, 1)
+    th = np.arccos(dot)
+    s = np.sin(th)
+    u = np.asarray(u, dtype=float)[:, None]
+    a = np.where(s > 1e-6, np.sin((1 - u) * th) / np.maximum(s, 1e-9), 1 - u)
+    b = np.where(s > 1e-6, np.sin(u * th) / np.maximum(s, 1e-9), u)
+    q = a * q0 + b * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)

@@ -1,16 +1,17 @@
-"""Heuristic (offline) answers to ``reward_code``, ``success_code`` and ``obs_code``.
+"""Heuristic (offline) answers to ``reward_code``, ``success_code`` and ``obs_code``, from the action registry.
 
 They read the structured stage facts the caller puts in the request ``context`` (``{"facts": ...}``, see
-:func:`dexforge.rewards.stage_info.describe_stage`) and answer with the per-action templates of
-:mod:`dexforge.rewards.templates` in a ```python block, like a model would.
+:func:`dexforge.actions.facts.describe_stage`) and answer with the action modules' code
+(:mod:`dexforge.actions.codegen`) in a ```python block, like a model would.
 """
 
 from __future__ import annotations
 
+from dexforge.actions import codegen
+from dexforge.actions.facts import classify_action
 from dexforge.fm.responders import register_responder
 from dexforge.fm.types import FMRequest
-from dexforge.rewards import templates
-from dexforge.rewards.stage_info import StageFacts, classify_action
+from dexforge.rewards.stage_info import StageFacts
 
 
 def _facts(req: FMRequest) -> StageFacts:
@@ -28,14 +29,14 @@ def _wrap(code: str) -> str:
 
 @register_responder("reward_code")
 def answer_reward(req: FMRequest) -> str:
-    return _wrap(templates.render_reward(_facts(req)))
+    return _wrap(codegen.render_reward(_facts(req)))
 
 
 @register_responder("success_code")
 def answer_success(req: FMRequest) -> str:
-    return _wrap(templates.render_success(_facts(req)))
+    return _wrap(codegen.render_success(_facts(req)))
 
 
 @register_responder("obs_code")
 def answer_obs(req: FMRequest) -> str:
-    return _wrap(templates.render_obs(_facts(req)))
+    return _wrap(codegen.render_obs(_facts(req)))

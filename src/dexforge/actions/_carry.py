@@ -1,0 +1,102 @@
+"""Shared by move, place and push: the object travels horizontally to a destination.
+
+Reward terms: fingertips near and touching the object, horizontal distance to the goal (coarse and fine), and
+a height term the action chooses (carried: rise; pushed: stay on the table). The prior lifts (``carry_lift``
+m; 0 for a push) then translates the palm by the object's offset to the goal, the hand holding its grip.
+"""
+
+from __future__ import annotations
+
+from dexforge.actions.base import Action, ActionConfig
+from dexforge.actions.codegen import DEFAULT_PUSH, dest_expr
+from dexforge.actions.goals import (
+    CARRY_LIFT,
+    CARRY_SPEED,
+    FREE_SQUEEZE,
+    dest_point,
+    goal_kind,
+    horizontal_offset,
+    object_point,
+    stage_goal,
+)
+from dexforge.control import primitives as P
+from dexforge.control.segments import PlanSegment
+
+SUNK = 0.1
+"""Metres below its start at which a carried object counts as dropped off the table (fail)."""
+CARRY_WEIGHTS = {"tips": 0.3, "touch": 0.3, "to_goal": 1.5, "to_goal_fine": 0.5, "height": 0.5, "action": 0.01}
+
+
+class CarryAction(Action):
+    """Base of move / place / push."""
+
+    uses_dest = True
+    carries = True
+    obs_goal = True
+    carry_lift: float = CARRY_LIFT
+    """Metres the prior lifts before translating."""
+    default_offset: tuple[float, float, float] = DEFAULT_PUSH
+    """World offset (m) of the goal from the object's start when no destination is named."""
+    min_tol: float = 0.04
+    """Smallest horizontal success tolerance (m)."""
+
+    def default_config(self) -> ActionConfig:
+        return ActionConfig(weights=dict(CARRY_WEIGHTS), schedule_steps=150)
+
+    def height_term(self, f) -> str:
+        """Expression of the ``height`` term from ``h`` (rise above the start, [N])."""
+        return "h.clamp(-0.1, 0.1)"
+
+    def extra_success(self, f) -> str:
+        return ""
+
+    def terms_source(self, f) -> str:
+        o = repr(f.object)
+        return (
+            f"    goal = {dest_expr(f, self.default_offset)}\n"
+            f"    obj = env.object_pos({o})\n"
+            "    dxy = torch.linalg.norm(obj[:, :2] - goal[:, :2], dim=-1)\n"
+            f"    h = obj[:, 2] - env.start_object_pos({o})[:, 2]\n"
+            "    return {'tips': 1 - torch.tanh(10 * tip_d), 'touch': n_touch / 5.0,\n"
+            "            'to_goal': 1 - torch.tanh(5 * dxy), 'to_goal_fine': 1 - torch.tanh(25 * dxy),\n"
+            f"            'height': {self.height_term(f)},\n"
+            "            'action': act}\n"
+        )
+
+    def success_source(self, f) -> str:
+        o = repr(f.object)
+        return (
+            f"    goal = {dest_expr(f, self.default_offset)}\n"
+            f"    obj = env.object_pos({o})\n"
+            "    dxy = torch.linalg.norm(obj[:, :2] - goal[:, :2], dim=-1)\n"
+            f"    ok = dxy < {max(f.distance, self.min_tol)}\n"
+            + self.extra_success(f)
+            + f"    bad = bad | (obj[:, 2] < env.start_object_pos({o})[:, 2] - {SUNK})\n"
+        )
+
+    def _prior(self, sim, rs, f, cfg, squeeze):
+        pt = None if f.joint is None else object_point(f)
+        lift = P.Lift(sim, self.carry_lift, cfg, point_fn=pt, squeeze=squeeze)
+        move = P.Translate(sim, horizontal_offset(dest_point(rs, f, self.default_offset), f.object), cfg,
+                           point_fn=pt)
+        return P.Sequence(sim, [lift, move], [cfg.move_steps + 10, cfg.move_steps + 10], cfg)
+
+    def prior(self, sim, rs, f, init_q, cfg):
+        return self._prior(sim, rs, f, cfg, FREE_SQUEEZE)
+
+    def generic_prior(self, sim, rs, f, init_q, cfg):
+        return self._prior(sim, rs, f, cfg, None)
+
+    def plan_segments(self, rs) -> list[PlanSegment]:
+        if goal_kind(rs) != "carry":
+            return super().plan_segments(rs)
+        held = [str(rs.facts.object)]
+        # free objects: the hand holds its grasp targets while carried (closing further made it slip)
+        pt = None if rs.facts.joint is None else object_point(rs.facts)
+        sq, speed = (FREE_SQUEEZE, CARRY_SPEED) if pt is None else (0.0, None)
+        import numpy as np
+
+        return [PlanSegment(lambda sim, w: (sim.palm_pos[w] + np.array([0.0, 0.0, CARRY_LIFT]), sim.palm_quat[w].copy()),
+                            held, "lift", pt, pre_steps=15, squeeze=sq, max_joint_speed=speed),
+                PlanSegment(lambda sim, w: stage_goal(sim, w, rs), held, "carry", pt, squeeze=sq,
+                            max_joint_speed=speed)]

@@ -1,0 +1,47 @@
+"""move: carry the held object to a point above the destination ("hold the apple above the bowl").
+
+Motion-planning by default: lift straight up, then a collision-checked plan that ignores the held object
+(:class:`~dexforge.actions._carry.CarryAction`). Success: within the horizontal tolerance, held (>= 2 finger
+groups, fingertips near), its bottom above the destination's top, at the target height when known.
+"""
+
+from __future__ import annotations
+
+from dexforge.actions._carry import CarryAction
+from dexforge.actions.base import ActionConfig, StepContext, register
+from dexforge.actions.codegen import dest_top
+
+RIM_CLEARANCE = 0.02
+"""Metres a carried object's origin (its bottom) must be above the destination's top to be "above" it."""
+CARRY_HEIGHT_TOL = 0.05
+"""Metres a carried object may be off the stage target's height (success, when the target is known)."""
+ABOVE_DEST = 0.12
+"""Metres above the destination's top of the decomposer's carry target."""
+
+
+@register
+class Move(CarryAction):
+    name = "move"
+    words = ("move", "carry", "transport", "bring")
+    summary = "carry the held object to a point above the destination"
+
+    def default_config(self) -> ActionConfig:
+        return ActionConfig(weights=super().default_config().weights, method="motion_planning",
+                            control_mode="arm", schedule_steps=150)
+
+    def extra_success(self, f) -> str:
+        o = repr(f.object)
+        base = f"env.object_pos({f.dest!r})[:, 2]" if f.dest is not None else f"env.start_object_pos({o})[:, 2]"
+        top = dest_top(f) if f.dest is not None else 0.0
+        out = (f"    rise = obj[:, 2] - {base}\n"
+               f"    ok = ok & (rise > {top + RIM_CLEARANCE:.4f}) & (n_touch >= 2) & (tip_d < 0.1)\n")
+        if f.dest is not None and f.target_height is not None:
+            out += (f"    ok = ok & (torch.abs(rise - {f.target_height:.4f}) < "
+                    f"{max(CARRY_HEIGHT_TOL, f.distance):.4f})\n")
+        return out
+
+    def decompose(self, ctx: StepContext) -> dict:
+        dest = ctx.target or ctx.object
+        return {"method": "motion_planning", "control_joint": "arm",
+                "target": {"object": dest, "anchor": "top", "offset": [0.0, 0.0, ABOVE_DEST], "approach": "top"},
+                "success": f"the {ctx.word} is held within 0.04 m (horizontally) above the {dest.replace('_', ' ')}"}
