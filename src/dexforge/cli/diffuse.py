@@ -19,6 +19,8 @@ def register(app: typer.Typer) -> None:
                                                    "door 250, relocate 100, pen 30, block 20, hammer 20)"),
               seed: int = typer.Option(0),
               keep_failures: bool = typer.Option(False, help="keep unsuccessful episodes too"),
+              variety: bool = typer.Option(True, help="door: perturbed attempts (grip loss, over-pulling) kept "
+                                                      "with their labels; --no-variety: 90° reach-and-hold only"),
               goals: str = typer.Option("full", help="goal set: full | train-half (the half a *-half task trains on)"),
               minari: str = typer.Option("", help="load a local Minari dataset id instead (e.g. D4RL/door/expert-v2)"),
               json_out: bool = typer.Option(False, "--json")):
@@ -35,7 +37,8 @@ def register(app: typer.Typer) -> None:
             ds = load_minari(minari, env)
             stats = {"source": ds.source, "episodes": len(ds.lengths)}
         else:
-            ds, stats = collect_demos(env, episodes, seed=seed, goal_set=goals, keep_failures=keep_failures)
+            ds, stats = collect_demos(env, episodes, seed=seed, goal_set=goals, keep_failures=keep_failures,
+                                      variety=variety)
         out.mkdir(parents=True, exist_ok=True)
         ds.save(out / "demos.npz")
         stats.update({"env": env, "kept": int(len(ds.lengths)), "wall_s": time.time() - t0})
@@ -118,5 +121,55 @@ def register(app: typer.Typer) -> None:
         else:
             typer.echo(f"{task} {method}: success {res['success_rate']:.2f}, ghost {res['ghost_l2']}, "
                        f"{res['control_hz']:.1f} Hz over {res['episodes']} episodes")
+
+    @sub.command("bench")
+    def bench_cmd(env: str = typer.Argument("door", help="benchmark env (door: the paper's Table 2)"),
+                  quick: bool = typer.Option(False, help="ours and Diffuser-guided, 10 seeds x 1 try (<= 25 min)"),
+                  out: Path = typer.Option(Path("runs/diffuse_bench_door"), help="run directory (resumable)"),
+                  seeds: int = typer.Option(0, help="override the seeds per goal (0: the preset's)"),
+                  tries: int = typer.Option(0, help="override the tries per seed (0: the preset's)"),
+                  methods: str = typer.Option("", help="override the methods, comma-separated"),
+                  episodes: int = typer.Option(0, help="override the demonstrator attempts"),
+                  steps: int = typer.Option(0, help="override the gradient steps per diffusion model"),
+                  max_minutes: float = typer.Option(-1.0, help="override the training wall-clock cap"),
+                  dim: int = typer.Option(0, help="override the U-Net width (32: 208 k params, 128: ~3.9 M)"),
+                  variety: bool = typer.Option(True, help="perturbed demos kept with labels (--no-variety: 90° only)"),
+                  max_steps: int = typer.Option(0, help="cap the episode length (0: 200; smoke tests only)"),
+                  horizon: int = typer.Option(0, help="override the planning horizon H (0: 16)"),
+                  dyn_steps: int = typer.Option(0, help="override the dynamics-model steps (0: 1500)"),
+                  json_out: bool = typer.Option(False, "--json")):
+        """Demos -> train -> evaluate on the six door goals; prints per method and goal ``success_rate``, per
+        method ``unseen_avg`` (every goal but 90°) and ``control_hz``. Rerunning resumes."""
+        import dataclasses
+
+        from dexforge.cli._common import echo_json
+        from dexforge.diffusion.door_bench import MODEL_OF, PAPER, QUICK, run_door_bench
+        from dexforge.errors import ConfigError
+
+        if env != "door":
+            raise ConfigError(f"no benchmark for env '{env}'; only 'door' (the paper's Table 2)", path="ENV")
+        cfg = QUICK if quick else PAPER
+        over = {"seeds": seeds, "tries": tries, "episodes": episodes, "steps": steps, "dim": dim,
+                "episode_steps": max_steps, "horizon": horizon, "dyn_steps": dyn_steps}
+        cfg = dataclasses.replace(cfg, variety=variety, **{k: v for k, v in over.items() if v > 0})
+        if max_minutes >= 0:
+            cfg = dataclasses.replace(cfg, max_minutes=max_minutes)
+        if methods:
+            ms = tuple(m for m in methods.split(",") if m)
+            bad = [m for m in ms if m not in MODEL_OF]
+            if bad:
+                raise ConfigError(f"unknown method(s) {bad}; choose from {', '.join(MODEL_OF)}", path="--methods")
+            cfg = dataclasses.replace(cfg, methods=ms)
+        log = (lambda m: typer.echo(m, err=True)) if json_out else typer.echo
+        rec = run_door_bench(cfg, out, log=log)
+        keys = ("success_rate", "success_std", "unseen_avg", "avg", "control_hz", "ghost_l2", "bars", "stages_s",
+                "wall_s_this_call", "loadavg_start", "loadavg_end")
+        if json_out:
+            echo_json({k: rec[k] for k in keys} | {"out": str(out)})
+        else:
+            for m, row in rec["success_rate"].items():
+                typer.echo(f"{m:18s} " + " ".join(f"{t.split('-')[-1]}:{v:.2f}" for t, v in row.items())
+                           + f"  unseen_avg {rec['unseen_avg'][m]:.2f}  {rec['control_hz'][m]:.1f} Hz")
+            typer.echo(f"bars: {rec['bars']}")
 
     app.add_typer(sub, name="diffuse")

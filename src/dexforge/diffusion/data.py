@@ -77,11 +77,49 @@ class TrajectoryDataset:
         return np.stack(S), np.stack(A), np.asarray(idx)
 
 
+@dataclass
+class DoorVariety:
+    """Perturbations of the 90° door demonstrator. Perturbed attempts are failures of the 90° task; they are
+    kept with their labels (``success`` False, the final hinge in the states) when the door was opened."""
+
+    release_prob: float = 0.45
+    """Probability that an attempt loses its grip while pulling (``DoorScriptConfig.release_at``)."""
+    release_range: tuple[float, float] = (0.15, 1.4)
+    """Hinge angles (rad) at which the grip is lost, drawn uniformly."""
+    overshoot_prob: float = 0.15
+    """Probability that an attempt pulls past 90°: its target is drawn from ``overshoot_range``."""
+    overshoot_range: tuple[float, float] = (1.75, 2.0)
+    """Targets (rad) of overshooting attempts."""
+    opened: float = 0.2
+    """A failed attempt is kept only if the hinge passed this angle (rad); attempts that never unlatched
+    the door are dropped."""
+
+
+def door_episode_plan(variety: DoorVariety | None, goal: float, goal_jitter: float,
+                      rng: np.random.Generator) -> tuple[str, float, float | None]:
+    """(kind, target, release angle) of one attempt: ``clean`` (target ``goal`` ± ``goal_jitter``),
+    ``release`` (clean target, grip lost at a random angle) or ``overshoot``."""
+    target = goal + float(rng.uniform(-goal_jitter, goal_jitter))
+    if variety is None:
+        return "clean", target, None
+    u = float(rng.random())
+    if u < variety.release_prob:
+        return "release", target, float(rng.uniform(*variety.release_range))
+    if u < variety.release_prob + variety.overshoot_prob:
+        return "overshoot", float(rng.uniform(*variety.overshoot_range)), None
+    return "clean", target, None
+
+
 def collect_door_demos(n_episodes: int = 40, goal: float = 1.57, noise: float = 0.0, seed: int = 0,
                        episode_steps: int = 200, keep_failures: bool = False, goal_jitter: float = 0.1,
-                       tol: float = 0.05, hold_steps: int = 20,
-                       script: dict | None = None) -> tuple[TrajectoryDataset, dict]:
+                       tol: float = 0.05, hold_steps: int = 20, script: dict | None = None,
+                       variety: DoorVariety | None = None) -> tuple[TrajectoryDataset, dict]:
     """Run the scripted door controller; returns the dataset and stats.
+
+    With ``variety`` some attempts are perturbed (:class:`DoorVariety`: grip loss while pulling, pulling
+    past 90°) and every attempt that opened the door is kept with its label (reach-and-hold of the 90°
+    target or not), so the data holds partial openings and over-openings next to the 90° successes; the
+    stats then count attempts and kept demos per kind and the kept finals per evaluation-goal band.
 
     Each episode's target is ``goal + U(-goal_jitter, goal_jitter)`` (the training distribution stays
     "90°", with hinge-goal variation inside it). An episode succeeds when the hinge is within ``tol`` of
@@ -99,11 +137,11 @@ def collect_door_demos(n_episodes: int = 40, goal: float = 1.57, noise: float = 
     e = make_env("door", max_episode_steps=episode_steps)
     rng = np.random.default_rng(seed)
     S, A, L, ok = [], [], [], []
-    finals, errs, reach, kept_err = [], [], [], []
+    finals, errs, reach, kept_err, kinds, kept_final = [], [], [], [], [], []
     for ep in range(n_episodes):
         obs, _ = e.reset(seed=seed * 100_000 + ep)
-        target = goal + float(rng.uniform(-goal_jitter, goal_jitter))
-        cfg = DoorScriptConfig(goal=target, noise=noise, **(script or {}))
+        kind, target, release = door_episode_plan(variety, goal, goal_jitter, rng)
+        cfg = DoorScriptConfig(goal=target, noise=noise, release_at=release, **(script or {}))
         pol = DoorScript(e, cfg, rng)
         states, actions, hinge = [obs_to_state("door", obs)], [], []
         for _ in range(episode_steps):
@@ -117,11 +155,14 @@ def collect_door_demos(n_episodes: int = 40, goal: float = 1.57, noise: float = 
         h = np.asarray(hinge)  # [T]
         finals.append(h[-1])
         errs.append(abs(h[-1] - target))
-        success = bool(np.all(np.abs(h[-hold_steps:] - target) <= tol))
+        success = kind == "clean" and bool(np.all(np.abs(h[-hold_steps:] - target) <= tol))
         inside = np.nonzero(np.abs(h - target) <= tol)[0]
         if success:
             reach.append(int(inside[0]))
-        if success or keep_failures:
+        keep = success or keep_failures or (variety is not None and float(h.max()) >= variety.opened)
+        kinds.append((kind, keep))
+        if keep:
+            kept_final.append(h[-1])
             S.append(np.stack(states))
             A.append(np.stack(actions))
             L.append(len(actions))
@@ -139,7 +180,25 @@ def collect_door_demos(n_episodes: int = 40, goal: float = 1.57, noise: float = 
              "kept_final_error_mean": float(np.mean(kept_err)), "kept_final_error_max": float(np.max(kept_err)),
              "reach_step_mean": float(np.mean(reach)) if reach else None,
              "goal": goal, "goal_jitter": goal_jitter, "tol": tol, "hold_steps": hold_steps}
+    if variety is not None:
+        from dataclasses import asdict
+
+        kf = np.asarray(kept_final)  # [kept] final hinge of the kept demos
+        stats["variety"] = asdict(variety)
+        stats["attempts_by_kind"] = {k: sum(1 for x, _ in kinds if x == k) for k in ("clean", "release", "overshoot")}
+        stats["kept_by_kind"] = {k: sum(1 for x, kp in kinds if x == k and kp) for k in ("clean", "release", "overshoot")}
+        stats["kept_final_hinge_hist"] = door_goal_bands(kf)
     return ds, stats
+
+
+DOOR_EVAL_GOALS = {"30": 0.5236, "50": 0.8727, "70": 1.2217, "90": 1.5708, "110": 1.9199, "close": 0.0}
+"""Door evaluation goals (deg label -> rad); success is |final hinge - goal| <= 0.25 rad."""
+
+
+def door_goal_bands(finals: np.ndarray, tol: float = 0.25) -> dict[str, int]:
+    """How many final hinge angles [N] fall inside each evaluation goal's success band (bands overlap)."""
+    f = np.asarray(finals, dtype=np.float64)
+    return {k: int(np.sum(np.abs(f - g) <= tol)) for k, g in DOOR_EVAL_GOALS.items()}
 
 
 def _pad(S, A, L, ok, env: str, source: str) -> TrajectoryDataset:

@@ -46,8 +46,9 @@ def collector(env: str):
 
 
 def collect_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str = "full",
-                  keep_failures: bool = False) -> tuple[Any, dict]:
-    """Run ``env``'s demonstrator for ``n_episodes``; returns (TrajectoryDataset, stats)."""
+                  keep_failures: bool = False, variety: bool = True) -> tuple[Any, dict]:
+    """Run ``env``'s demonstrator for ``n_episodes``; returns (TrajectoryDataset, stats). ``variety`` (door
+    only): perturbed attempts kept with their labels (``data.DoorVariety``); False: reach-and-hold 90° only."""
     if goal_set not in GOAL_SETS:
         raise ConfigError(f"unknown goal set '{goal_set}'; choose one of: {', '.join(GOAL_SETS)}", path="--goals")
     if env == "door" and goal_set != "full":
@@ -56,4 +57,8 @@ def collect_demos(env: str, n_episodes: int, *, seed: int = 0, goal_set: str = "
     kw: dict[str, Any] = {"seed": seed, "keep_failures": keep_failures}
     if env != "door":
         kw["goal_set"] = goal_set
+    elif variety:
+        from dexforge.diffusion.data import DoorVariety
+
+        kw["variety"] = DoorVariety()
     return fn(n_episodes, **kw)

@@ -49,6 +49,10 @@ class PlanConfig:
     rollout_steps: int = 0
     """Ours: when > 0, evaluate the energy on a learned-dynamics rollout of the first ``rollout_steps``
     planned actions from s_0 (instead of the planned states), so the goal term reaches the actions directly."""
+    select_rollout: int = 0
+    """Ours: when > 0, pick the candidate whose first ``select_rollout`` actions, rolled through the learned
+    dynamics from s_0, score the lowest energy (what executing them is predicted to do), instead of the
+    candidate whose planned states score lowest."""
 
 
 def guidance_step(g: torch.Tensor, split: int = 0) -> torch.Tensor:
@@ -245,7 +249,10 @@ class Planner:
             x = sched.step(x0, t, x).prev_sample
             x = inpaint(x)
         if efn is not None and B > 1:
-            e = efn(self._split(x), ctx)
+            sel = efn
+            if self.method == "ours" and self.kind == "joint" and cfg.select_rollout > 0 and cfg.rollout_steps <= 0:
+                sel = rollout_energy(efn, cfg.select_rollout)
+            e = sel(self._split(x), ctx)  # [B]
             x = x[int(torch.argmin(e))][None]
         x = x[0]
         if self.kind == "joint":

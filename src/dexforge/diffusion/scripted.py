@@ -9,7 +9,9 @@ Phases (``DoorScript.phase``):
   the door (≈ 1 kg m² about the hinge, mostly the latch) slows down before the goal instead of coasting
   past it;
 * ``hold``: once within ``hold_tol`` of the goal the same feedback law keeps the grip at the goal until
-  the episode ends (hinge friction and the grip hold the door).
+  the episode ends (hinge friction and the grip hold the door);
+* ``released`` (perturbation, ``release_at``): the grip is lost while pulling; the fingers open, the arm
+  stops, and the door coasts 0.05-0.3 rad on and stays (hinge friction 2 N m).
 
 Palm targets are turned into arm joint targets with damped least-squares IK on a kinematic copy of the
 model. Adroit's arm actuators are affine (``force = kp*ctrl - kb*q``), so the joint equilibrium is
@@ -55,6 +57,9 @@ class DoorScriptConfig:
     """Largest distance (rad) of the reference from the measured hinge angle."""
     hold_tol: float = 0.03
     """Hinge error (rad) counted as being at the goal."""
+    release_at: float | None = None
+    """Perturbation "grip loss": once pulling and the hinge passes this angle (rad), the hand opens and the
+    arm stops where it is (targets = measured joints) for the rest of the episode; None: never."""
 
 
 class DoorScript:
@@ -152,9 +157,14 @@ class DoorScript:
             self._set("hold")
         if self.phase == "pull" and hinge < 0.05 and self.phase_t >= 25:  # the latch caught: press again
             self._set("unlatch")
+        if self.phase in ("pull", "hold") and c.release_at is not None and hinge >= c.release_at:
+            self._set("released")
+            self.q[:3] = d.qpos[:3]  # stop the arm where it is (its servos lag the targets by ~10 steps)
 
         grip, target = 0.0, None
-        if self.phase == "reach":
+        if self.phase == "released":  # fingers open, arm targets frozen: the door coasts and stops
+            target = None
+        elif self.phase == "reach":
             target = handle + np.array([0.0, -0.07, 0.0])
         elif self.phase == "grasp":
             target, grip = handle + off, min(1.0, self.phase_t / (0.7 * c.grasp_steps))
@@ -170,8 +180,9 @@ class DoorScript:
             self.ref = min(c.goal, self.ref + min(c.pull_speed, c.pull_gain * max(0.0, c.goal - self.ref)))
             self.ref = float(np.clip(self.ref, hinge - c.pull_lead, hinge + c.pull_lead))
             target = self._handle_at(self.ref - hinge, 0.0) + off
-        qdes = self._ik(target)
-        self.q[:3] += np.clip(qdes - self.q[:3], -rate, rate)
+        if target is not None:
+            qdes = self._ik(target)
+            self.q[:3] += np.clip(qdes - self.q[:3], -rate, rate)
         self.q[3] = self.roll
         self.q[_FINGERS] = 1.4 * grip
         self.q[23:28] = _THUMB * grip

@@ -1,0 +1,85 @@
+"""Steering probe: does goal guidance change the *executed* actions, or only the planned states?
+
+For fixed start states s_0 (taken from demonstrations) the planner plans towards several goals with the
+same noise seeds. Reported per goal pair and per seed pair:
+
+* ``action_rms_goal``: RMS difference of the first ``n_exec`` planned actions (the ones the receding-horizon
+  loop executes) between two goals, same seed, in units of the per-dimension action std of the data;
+* ``action_rms_seed``: the same between two seeds, same goal (the sampling noise the goal has to beat);
+* ``planned_goal_delta``: difference of the planned goal quantity (door: hinge) ``n_exec`` steps ahead;
+* ``rolled_goal_delta``: difference of the goal quantity that the learned dynamics predicts by rolling the
+  executed actions forward from s_0 (what the actions are predicted to do, not what the plan claims).
+
+No simulator rollouts: cheap enough to run before any retraining.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from dexforge.diffusion.envs import goal_quantity
+
+
+def probe_states(ds, lo: float, hi: float, n: int, seed: int = 0) -> np.ndarray:
+    """``n`` demo states [n, S] whose goal quantity (door: hinge) lies in [lo, hi] (drawn without replacement)."""
+    rng = np.random.default_rng(seed)
+    cand = []
+    for i, L in enumerate(ds.lengths):
+        q = goal_quantity(ds.env, ds.states[i, : int(L)])[..., 0]  # [L]
+        for t in np.nonzero((q >= lo) & (q <= hi))[0]:
+            cand.append((i, int(t)))
+    if not cand:
+        raise ValueError(f"no demo state with goal quantity in [{lo}, {hi}]")
+    pick = rng.choice(len(cand), size=min(n, len(cand)), replace=False)
+    return np.stack([ds.states[cand[k][0], cand[k][1]] for k in pick])
+
+
+@torch.no_grad()
+def _rolled(planner, s0: np.ndarray, acts: np.ndarray) -> float:
+    x = torch.as_tensor(s0, dtype=torch.float32)[None]  # [1, S]
+    for a in acts:
+        x = planner._dyn_env_units(x, torch.as_tensor(a, dtype=torch.float32)[None])
+    return float(goal_quantity(planner.env, x[0].numpy())[0])
+
+
+def steering_probe(planner, task_goal_pairs: list, states: np.ndarray, seeds=(0, 1), n_exec: int = 8) -> dict:
+    """Plan from every state [M, S] for every (task, goal) in ``task_goal_pairs`` with every noise seed.
+
+    Returns the metrics of the module docstring, averaged over states: ``action_rms_goal`` for the first
+    and the last pair, ``action_rms_seed`` (first pair, first two seeds), ``first_action_by_goal`` (mean
+    first executed action per goal, env units [K, A]), and per goal the mean planned / rolled goal quantity.
+    """
+    a_std = planner.anorm.std.numpy()  # [A]
+    acts = {}  # (m, k, seed) -> [n_exec, A]
+    planned, rolled = {}, {}
+    for m, s0 in enumerate(states):
+        for k, (task, goal) in enumerate(task_goal_pairs):
+            for sd in seeds:
+                a, st = planner.plan(s0, task, generator=torch.Generator().manual_seed(int(sd)), goal=goal)
+                acts[m, k, sd] = a[:n_exec]
+                if st is not None:
+                    planned[m, k, sd] = float(goal_quantity(planner.env, st[n_exec])[0])
+                rolled[m, k, sd] = _rolled(planner, s0, a[:n_exec])
+    M, K = len(states), len(task_goal_pairs)
+
+    def rms(x, y):
+        return float(np.sqrt(np.mean(((x - y) / a_std) ** 2)))
+
+    s0_, s1_ = seeds[0], seeds[1] if len(seeds) > 1 else seeds[0]
+    out = {
+        "states": M, "seeds": list(seeds), "n_exec": n_exec,
+        "action_rms_goal": float(np.mean([rms(acts[m, 0, s0_], acts[m, K - 1, s0_]) for m in range(M)])),
+        "action_rms_seed": float(np.mean([rms(acts[m, 0, s0_], acts[m, 0, s1_]) for m in range(M)])),
+        "first_action_by_goal": [np.mean([acts[m, k, sd][0] for m in range(M) for sd in seeds], 0).tolist()
+                                 for k in range(K)],
+        "rolled_by_goal": [float(np.mean([rolled[m, k, sd] for m in range(M) for sd in seeds])) for k in range(K)],
+        "start_mean": float(np.mean([goal_quantity(planner.env, s)[0] for s in states])),
+    }
+    if planned:
+        out["planned_by_goal"] = [float(np.mean([planned[m, k, sd] for m in range(M) for sd in seeds]))
+                                  for k in range(K)]
+    out["rolled_goal_delta"] = out["rolled_by_goal"][-1] - out["rolled_by_goal"][0]
+    if planned:
+        out["planned_goal_delta"] = out["planned_by_goal"][-1] - out["planned_by_goal"][0]
+    return out

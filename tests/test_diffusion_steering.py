@@ -1,0 +1,139 @@
+"""Door demonstrations with variety, the steering probe, candidate selection on the dynamics rollout, and
+the door benchmark's summary and CLI (tiny budgets, torch threads = 1)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("diffusers")
+pytest.importorskip("gymnasium_robotics")
+
+from dexforge.diffusion.data import DoorVariety, collect_door_demos, door_episode_plan, door_goal_bands  # noqa: E402
+from dexforge.diffusion.door_bench import TRAIN_TASK, bars, summarize  # noqa: E402
+from dexforge.diffusion.envs import get_task  # noqa: E402
+from dexforge.diffusion.planner import PlanConfig, Planner  # noqa: E402
+from dexforge.diffusion.steering import probe_states, steering_probe  # noqa: E402
+from dexforge.diffusion.train import TrainConfig, train_all  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def released():
+    """Four attempts that all lose the grip at 0.4 rad of hinge."""
+    torch.set_num_threads(1)
+    v = DoorVariety(release_prob=1.0, release_range=(0.4, 0.4), overshoot_prob=0.0)
+    return collect_door_demos(n_episodes=4, seed=5, variety=v)
+
+
+@pytest.fixture(scope="module")
+def bundle(released):
+    ds, _ = released
+    cfg = TrainConfig(horizon=8, dim=16, mults=(1, 2), diffusion_steps=20, steps=40, dyn_steps=200, batch=32,
+                      methods=("joint",), threads=1)
+    return train_all(ds, cfg, log=lambda m: None)
+
+
+def test_episode_plan_kinds_follow_probabilities():
+    rng = np.random.default_rng(0)
+    v = DoorVariety(release_prob=0.5, overshoot_prob=0.25)
+    plans = [door_episode_plan(v, 1.57, 0.1, rng) for _ in range(400)]
+    kinds = [k for k, _, _ in plans]
+    assert 0.42 < kinds.count("release") / 400 < 0.58 and 0.18 < kinds.count("overshoot") / 400 < 0.32
+    for k, target, rel in plans:
+        if k == "release":
+            assert v.release_range[0] <= rel <= v.release_range[1] and abs(target - 1.57) <= 0.1
+        elif k == "overshoot":
+            assert v.overshoot_range[0] <= target <= v.overshoot_range[1] and rel is None
+        else:
+            assert abs(target - 1.57) <= 0.1 and rel is None
+    assert door_episode_plan(None, 1.57, 0.0, rng) == ("clean", 1.57, None)
+
+
+def test_goal_bands_golden():
+    bands = door_goal_bands(np.array([0.0, 0.3, 0.5, 1.0, 1.57, 1.8, 2.0]))
+    assert bands == {"30": 2, "50": 1, "70": 1, "90": 2, "110": 2, "close": 1}  # bands overlap: 1.8 is in 90 and 110
+
+
+def test_grip_loss_leaves_the_door_partly_open_and_the_hand_open(released):
+    ds, stats = released
+    assert stats["attempts_by_kind"] == {"clean": 0, "release": 4, "overshoot": 0}
+    assert not ds.success.any()  # perturbed attempts are failures of the 90° task, kept with that label
+    finals = ds.states[np.arange(len(ds.lengths)), ds.lengths, 28]  # [N] final hinge (state index 28)
+    assert stats["kept"] == len(finals) >= 2
+    assert np.all((finals > 0.35) & (finals < 1.0)), finals  # released at 0.4 rad, coasted on a little
+    # after the release the finger commands are those of an open hand for the rest of the episode
+    a_last = ds.actions[0, ds.lengths[0] - 1]
+    a_grip = ds.actions[0, 60]  # while unlatching: fingers closed
+    assert np.abs(a_last - a_grip).max() > 0.5
+
+
+def test_steering_probe_reports_goal_and_seed_differences(bundle, released):
+    ds, _ = released
+    S = probe_states(ds, 0.2, 0.6, 2)
+    assert S.shape == (2, 35) and np.all((S[:, 28] >= 0.2) & (S[:, 28] <= 0.6))
+    p = Planner(bundle, "ours", cfg=PlanConfig(steps=3, samples=2))
+    pairs = [(get_task("door-open-30"), None), (get_task("door-open-90"), None)]
+    r = steering_probe(p, pairs, S, seeds=(0, 1), n_exec=4)
+    assert r["states"] == 2 and len(r["rolled_by_goal"]) == 2 and len(r["first_action_by_goal"][0]) == 28
+    assert r["action_rms_seed"] > 0  # different noise seeds give different plans
+    assert np.isfinite(r["rolled_goal_delta"]) and np.isfinite(r["planned_goal_delta"])
+    same = steering_probe(p, [pairs[0], pairs[0]], S, seeds=(0, 1), n_exec=4)
+    assert same["action_rms_goal"] == 0.0  # same goal, same seed: identical plans (deterministic sampling)
+    with pytest.raises(ValueError):
+        probe_states(ds, 5.0, 6.0, 2)
+
+
+def test_select_rollout_scores_the_rolled_actions(bundle, released):
+    ds, _ = released
+    s0 = ds.states[0, 100]
+    task = get_task("door-open-30")
+    picks = []
+    for sel in (0, 4):
+        p = Planner(bundle, "ours", cfg=PlanConfig(steps=3, samples=6, select_rollout=sel))
+        a, _ = p.plan(s0, task, generator=torch.Generator().manual_seed(0))
+        picks.append(a)
+    assert picks[0].shape == picks[1].shape == (8, 28)
+    assert np.all(np.abs(picks[1]) <= 1.0)
+
+
+def test_summarize_counts_every_goal_but_90_as_unseen():
+    tasks = ("door-open-30", "door-open-90", "door-open-110", "door-close")
+    rates = {"ours": (0.5, 1.0, 0.2, 0.0), "diffuser-guided": (0.1, 0.0, 0.0, 0.2)}
+    cells = [{"task": t, "method": m, "success_rate": r, "success_std_over_tries": 0.0, "steps": 100,
+              "wall_s": 4.0, "ghost_l2": 2.0} for m, rr in rates.items() for t, r in zip(tasks, rr, strict=True)]
+    s = summarize(cells, list(rates), tasks)
+    assert TRAIN_TASK == "door-open-90"
+    assert s["unseen_avg"]["ours"] == pytest.approx(0.7 / 3) and s["unseen_avg"]["diffuser-guided"] == pytest.approx(0.1)
+    assert s["avg"]["ours"] == pytest.approx(1.7 / 4) and s["control_hz"]["ours"] == pytest.approx(25.0)
+    b = bars(s)
+    assert b == {"ours_unseen_ge_0.30": False, "margin_ge_0.15": False, "ours_hz_ge_10": True}
+
+
+def test_bench_door_quick_cli_tiny_and_resumes(tmp_path):
+    from typer.testing import CliRunner
+
+    from dexforge.cli import app
+
+    torch.set_num_threads(1)
+    out = tmp_path / "bench"
+    args = ["diffuse", "bench", "door", "--quick", "--out", str(out), "--episodes", "3", "--steps", "4",
+            "--seeds", "1", "--max-steps", "6", "--horizon", "8", "--dim", "16", "--dyn-steps", "10", "--json"]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    rec = json.loads(r.stdout)
+    assert set(rec["success_rate"]) == {"ours", "diffuser-guided"}
+    assert len(rec["success_rate"]["ours"]) == 6 and set(rec["unseen_avg"]) == {"ours", "diffuser-guided"}
+    assert rec["control_hz"]["ours"] > 0 and set(rec["bars"]) == {"ours_unseen_ge_0.30", "margin_ge_0.15",
+                                                                    "ours_hz_ge_10"}
+    assert (out / "demos" / "demos.npz").exists() and (out / "run" / "model.pt").exists()
+    r2 = CliRunner().invoke(app, args)  # resumes: nothing left to do, same record
+    assert r2.exit_code == 0, r2.output
+    rec2 = json.loads(r2.stdout)
+    assert rec2["success_rate"] == rec["success_rate"]
+    saved = json.loads((out / "bench.json").read_text())
+    assert len(saved["cells"]) == 12  # no cell evaluated twice
+    bad = CliRunner().invoke(app, ["diffuse", "bench", "pen", "--quick", "--out", str(tmp_path / "x")])
+    assert bad.exit_code != 0
