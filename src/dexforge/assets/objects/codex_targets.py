@@ -34,9 +34,10 @@ def _draw_whiteboard(spec, root, rgba):
     frame = material(spec, "frame", (0.6, 0.6, 0.65, 1))
     board = material(spec, "board", rgba, specular=0.6)
     geom(root, G.mjGEOM_BOX, (0.06, 0.2, 0.01), (0, 0, 0.01), mat=frame)  # foot
-    geom(root, G.mjGEOM_BOX, (0.012, 0.18, 0.13), (0, 0, 0.15), mat=board)  # board, faces -x
-    geom(root, G.mjGEOM_BOX, (0.014, 0.185, 0.006), (0, 0, 0.283), mat=frame)
-    _target(root, (-0.012, 0, 0.15), (-1, 0, 0))
+    geom(root, G.mjGEOM_BOX, (0.008, 0.02, 0.035), (0, 0, 0.055), mat=frame)  # post
+    geom(root, G.mjGEOM_BOX, (0.012, 0.18, 0.11), (0, 0, 0.2), mat=board)  # board, faces -x
+    geom(root, G.mjGEOM_BOX, (0.014, 0.185, 0.006), (0, 0, 0.313), mat=frame)
+    _target(root, (-0.012, 0, 0.25), (-1, 0, 0))
 
 
 def _draw_potted_plant(spec, root, rgba):
@@ -90,7 +91,7 @@ def _info(name, category, size, mass, description, tags):
 
 
 _CATALOG = [
-    (_info("whiteboard", "furniture", (0.12, 0.4, 0.29), 1.5,
+    (_info("whiteboard", "furniture", (0.12, 0.4, 0.32), 1.5,
            "a small standing whiteboard; its writing surface faces -x (towards the robot)", ("spray", "write")),
      _draw_whiteboard, (0.97, 0.97, 0.97, 1)),
     (_info("potted_plant", "plant", (0.12, 0.14, 0.27), 0.8,
