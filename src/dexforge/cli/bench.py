@@ -13,13 +13,18 @@ bench_app = typer.Typer(help="Throughput benchmarks.", no_args_is_help=True)
 def sim(
     json_out: bool = typer.Option(False, "--json", help="Print {machine, rows} as JSON on stdout."),
     threads: int = typer.Option(2, help="Threads for dexforge and raw mujoco.rollout."),
-    num_envs: str = typer.Option("1,16,64,256", help="Comma-separated world counts."),
+    num_envs: str = typer.Option(None, help="Comma-separated world counts (default 1,16,64,256; warp: 1,16,64 "
+                                 "on a CPU, 1,64,512,4096,8192 on a GPU)."),
     models: str = typer.Option("adroit_door,franka_leap_cube", help="Comma-separated: adroit_door, franka_leap_cube."),
-    reps: int = typer.Option(8, help="Interleaved repetitions (best is kept)."),
+    reps: int = typer.Option(None, help="Interleaved repetitions, best kept (default 8; warp: 2)."),
     worlds_steps: int = typer.Option(2048, help="Env steps per measurement, summed over worlds."),
     alternatives: bool = typer.Option(False, help="Also compare stepping back-ends at N=64 (physics only)."),
+    backend: str = typer.Option("cpu", "--backend", help="cpu (MuJoCo C threads) | warp (MuJoCo Warp)."),
+    device: str = typer.Option(None, "--device", help="Warp device (cpu, cuda:0); default: Warp's preferred."),
+    warp_steps: int = typer.Option(10, "--warp-steps", min=1, help="Warp: control steps per measurement."),
 ):
-    """Env steps/s of the batched API vs raw mujoco.rollout vs gymnasium-robotics' AdroitHandDoor-v1."""
+    """Env steps/s of the batched API vs raw mujoco.rollout vs gymnasium-robotics' AdroitHandDoor-v1
+    (``--backend warp``: MuJoCo Warp rows naming their device, with the C backend beside them)."""
     from dexforge.errors import ConfigError
     from dexforge.sim.bench import MODELS, BenchConfig, format_table, machine, run
     from dexforge.sim.bench import alternatives as compare_backends
@@ -28,14 +33,26 @@ def sim(
     bad = [m for m in ms if m not in MODELS]
     if bad:
         raise ConfigError(f"unknown benchmark model(s) {', '.join(bad)} (choose from {', '.join(MODELS)})", "--models")
+    if backend not in ("cpu", "warp"):
+        raise ConfigError(f"unknown backend '{backend}' (cpu, warp)", "--backend")
+    if num_envs is None:
+        gpu = backend == "warp" and (device or "").startswith("cuda")
+        num_envs = "1,16,64,256" if backend == "cpu" else ("1,64,512,4096,8192" if gpu else "1,16,64")
     try:
         ns = tuple(int(x) for x in num_envs.split(",") if x.strip())
     except ValueError:
         raise ConfigError("must be comma-separated integers, e.g. 1,16,64", "--num-envs") from None
-    cfg = BenchConfig(num_envs=ns, threads=threads, models=ms, reps=reps, worlds_steps=worlds_steps)
     log = None if json_out else (lambda row: typer.echo(str(row), err=True))
-    rows = run(cfg, log=log)
-    alt = [compare_backends(m, 64, threads, reps=reps) for m in ms] if alternatives else None
+    if backend == "warp":
+        from dexforge.sim.bench import WarpBenchConfig, run_warp
+
+        wcfg = WarpBenchConfig(num_envs=ns, models=ms, device=device, steps=warp_steps, reps=reps or 2,
+                               threads=threads)
+        rows = run_warp(wcfg, log=log)
+    else:
+        cfg = BenchConfig(num_envs=ns, threads=threads, models=ms, reps=reps or 8, worlds_steps=worlds_steps)
+        rows = run(cfg, log=log)
+    alt = [compare_backends(m, 64, threads, reps=reps or 8) for m in ms] if alternatives else None
     if json_out:
         out = {"machine": machine(), "rows": rows}
         if alt is not None:

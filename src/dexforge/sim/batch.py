@@ -45,13 +45,19 @@ def default_threads() -> int:
     return int(env) if env else (os.cpu_count() or 1)
 
 
+def default_backend() -> str:
+    """Simulation backend: ``DEXFORGE_SIM_BACKEND`` if set (``--sim-backend`` sets it), else ``cpu``."""
+    return os.environ.get("DEXFORGE_SIM_BACKEND") or "cpu"
+
+
 class BatchSim:
     """N parallel worlds of one scene. Arrays are ``[num_envs, ...]`` numpy; see ``docs/env_api.md``.
 
     Build with :meth:`from_scene` (a scene config, YAML path or built scene) or :meth:`adroit_door`, or
     directly from a spec, its compiled model and a :class:`SimLayout`. ``persistent=True`` keeps one MjData
     per world (the recomputed position stage then costs nothing); False shares one MjData per thread
-    (less memory, the position stage is recomputed after each control step).
+    (less memory, the position stage is recomputed after each control step). ``backend="warp"`` steps the
+    worlds with MuJoCo Warp on ``device`` (``warp_options``: ``nconmax``, ``njmax``); see ``docs/sim_warp.md``.
     """
 
     def __init__(
@@ -68,6 +74,9 @@ class BatchSim:
         randomization: RandomizationConfig | None = None,
         scene: Any = None,
         persistent: bool = True,
+        backend: str | None = None,
+        device: str | None = None,
+        warp_options: dict | None = None,
     ):
         if num_envs < 1:
             raise ConfigError("must be >= 1", "num_envs")
@@ -80,7 +89,16 @@ class BatchSim:
         self.frame_skip = int(frame_skip)
         self.model, self.sensors = instrument(spec, model, layout)
         self.nthread = int(nthread if nthread is not None else default_threads())
-        self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=self.nthread, persistent=persistent)
+        self.backend = backend = backend or default_backend()
+        """``cpu`` (MuJoCo's C threads) or ``warp`` (MuJoCo Warp on ``device``; ``sim/warp_backend.py``)."""
+        if backend == "warp":
+            from dexforge.sim.warp_backend import WarpBatch
+
+            self.batch = WarpBatch(self.model, self.num_envs, device=device, **(warp_options or {}))
+        elif backend == "cpu":
+            self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=self.nthread, persistent=persistent)
+        else:
+            raise ConfigError(f"unknown simulation backend '{backend}' (cpu, warp)", "sim_backend")
         b = self.batch
         # state views (writes are the worlds' state at their next call)
         self._qpos = b.bind("qpos")  # [N, nq]
@@ -148,6 +166,11 @@ class BatchSim:
         model = spec.compile()
         kwargs.setdefault("frame_skip", 5)
         return cls(spec, model, adroit_door_layout(model), num_envs, **kwargs)
+
+    @property
+    def device(self) -> str:
+        """Where the worlds are stepped: ``cpu-threads`` or ``warp:<device>`` (``warp:cpu``, ``warp:cuda:0``)."""
+        return f"warp:{self.batch.device}" if self.backend == "warp" else "cpu-threads"
 
     # ------------------------------------------------------------------------------------------ control
 

@@ -46,11 +46,12 @@ class BenchConfig:
     seed: int = 0
 
 
-def _make_sim(name: str, n: int, threads: int):
+def _make_sim(name: str, n: int, threads: int, **backend):
+    """The benchmark model ``name`` with N worlds; ``backend``: BatchSim's ``backend``/``device`` keywords."""
     from dexforge.sim.batch import BatchSim
 
     if name == "adroit_door":
-        return BatchSim.adroit_door(n, nthread=threads, control=_absolute())
+        return BatchSim.adroit_door(n, nthread=threads, control=_absolute(), **backend)
     from dexforge.scene.config import ObjectConfig, SceneConfig
 
     cfg = SceneConfig(
@@ -58,7 +59,7 @@ def _make_sim(name: str, n: int, threads: int):
         robot={"name": "franka_leap"},
         objects=[ObjectConfig(name="cube", asset="primitive/box", size=[0.05, 0.05, 0.05], pos=(0.0, 0.0, 0.0))],
     )
-    return BatchSim.from_scene(cfg, n, nthread=threads, control=_absolute())
+    return BatchSim.from_scene(cfg, n, nthread=threads, control=_absolute(), **backend)
 
 
 def _absolute():
@@ -170,12 +171,75 @@ def run(cfg: BenchConfig | None = None, log=None) -> list[dict]:
             row = {
                 "model": name,
                 "num_envs": n,
+                "device": "cpu-threads",
                 "threads": cfg.threads,
                 "dexforge_sps": round(d_sps, 1),
                 "rollout_sps": round(r_sps, 1),
                 "gymnasium_sps": None if g is None else round(g, 1),
                 "ratio_rollout": round(d_sps / r_sps, 3),
                 "ratio_gymnasium": None if g is None else round(d_sps / g, 3),
+            }
+            rows.append(row)
+            if log is not None:
+                log(row)
+    return rows
+
+
+@dataclass(frozen=True)
+class WarpBenchConfig:
+    """What ``dexforge bench sim --backend warp`` measures."""
+
+    num_envs: tuple[int, ...] = (1, 16, 64)
+    """World counts N (up to 8192 on a GPU)."""
+    models: tuple[str, ...] = MODELS
+    """``adroit_door`` and/or ``franka_leap_cube``."""
+    device: str | None = None
+    """Warp device (``cpu``, ``cuda:0``); None = Warp's preferred device."""
+    steps: int = 10
+    """Control steps per measurement (Warp on a CPU steps at tens of ms per physics step, so few)."""
+    reps: int = 2
+    """Repetitions; the best is reported."""
+    threads: int = 2
+    """Threads of the C-backend reference measured in the same run (``cpu_threads_sps``)."""
+    seed: int = 0
+
+
+def run_warp(cfg: WarpBenchConfig | None = None, log=None) -> list[dict]:
+    """Env steps/s of ``BatchSim(backend="warp")`` per (model, N), every row naming its device.
+
+    ``dexforge_sps``: through the public API (actions in; robot qpos, fingertip poses, object pose and
+    contact forces out, as :func:`run`); ``physics_sps``: the same worlds stepped on the device with no
+    host transfer (``frame_skip`` ``mujoco_warp.step`` calls per env step); ``first_step_s``: the first
+    control step (kernel compile on a cold cache ``~/.cache/warp``, module load when warm);
+    ``cpu_threads_sps``: the C backend on ``threads`` threads, same model and N, same run.
+    """
+    cfg = cfg or WarpBenchConfig()
+    rows: list[dict] = []
+    for name in cfg.models:
+        for n in cfg.num_envs:
+            sim = _make_sim(name, n, cfg.threads, backend="warp", device=cfg.device)
+            rng = np.random.default_rng(cfg.seed)
+            actions = rng.uniform(-1, 1, (cfg.steps, n, sim.action_dim))  # [T, N, A]
+            t0 = time.perf_counter()
+            sim.step(actions[0])
+            first = time.perf_counter() - t0
+            best_d = min(_time_dexforge(sim, actions) for _ in range(cfg.reps))
+            best_p = min(sim.batch.advance(cfg.steps * sim.frame_skip) for _ in range(cfg.reps))
+            ref = _make_sim(name, n, cfg.threads)
+            c_steps = max(cfg.steps, 256 // n)
+            c_actions = rng.uniform(-1, 1, (c_steps, n, ref.action_dim))
+            best_c = min(_time_dexforge(ref, c_actions) for _ in range(max(cfg.reps, 3)))
+            d_sps, c_sps = n * cfg.steps / best_d, n * c_steps / best_c
+            row = {
+                "model": name,
+                "num_envs": n,
+                "device": sim.device,
+                "dexforge_sps": round(d_sps, 1),
+                "physics_sps": round(n * cfg.steps / best_p, 1),
+                "first_step_s": round(first, 2),
+                "cpu_threads_sps": round(c_sps, 1),
+                "ratio_cpu_threads": round(d_sps / c_sps, 4),
+                "load": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
             }
             rows.append(row)
             if log is not None:
@@ -272,8 +336,10 @@ def _state_offset(model, spec: int, component) -> int:
 
 
 def format_table(rows: list[dict]) -> str:
-    """A Markdown table of benchmark rows."""
+    """A Markdown table of benchmark rows (C-backend rows or ``run_warp`` rows)."""
     keys = ["model", "num_envs", "threads", "dexforge_sps", "rollout_sps", "gymnasium_sps", "ratio_rollout", "ratio_gymnasium"]
+    if rows and "physics_sps" in rows[0]:
+        keys = list(rows[0])
     lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     for r in rows:
         lines.append("| " + " | ".join("-" if r[k] is None else str(r[k]) for k in keys) + " |")
