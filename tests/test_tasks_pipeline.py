@@ -63,7 +63,7 @@ def test_resume_skips_finished_tasks(run3):
     stamps = {t.task_dir: (out / t.task_dir / "summary.json").stat().st_mtime_ns for t in summary.tasks}
     with pytest.raises(TaskGenError, match="--resume"):
         generate_tasks(GenerateOptions(out=out, num=3, seed=1))
-    s2 = generate_tasks(GenerateOptions(out=out, num=4, seed=1, resume=True, render=False, proposal_samples=2,
+    s2 = generate_tasks(GenerateOptions(out=out, num=4, seed=1, resume=True, render=False, proposal_samples=2, feasibility=False,
                                         novelty_encoder=False))
     assert len(s2.tasks) == 4
     for name, ns in stamps.items():

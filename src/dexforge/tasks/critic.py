@@ -188,12 +188,22 @@ def _merge(directives: list[Directive]) -> list[Directive]:
     return [d for d in out if d.value is None or d.op == "scale" or abs(d.value) > 1e-4]
 
 
-def critique(cfg: SceneConfig, report: SceneReport, joint_requirements: dict[str, str] | None = None
-             ) -> list[Directive]:
-    """Directives that repair every failed check of ``report`` (empty when the scene passes)."""
+def critique(cfg: SceneConfig, report: SceneReport, joint_requirements: dict[str, str] | None = None, *,
+             stage_targets: list[dict] | None = None) -> list[Directive]:
+    """Directives that repair every failed check of ``report`` (empty when the scene passes).
+
+    Failed ``feasible`` checks (no IK or plan to a stage target, :mod:`dexforge.tasks.feasibility`) are
+    repaired by relocating the object to the nearest spot that passes every check, when ``stage_targets``
+    is given."""
     if report.error or report.passed:
         return []
     req = joint_requirements or {}
+    if all(c.name == "feasible" for c in report.failures):
+        if not stage_targets:
+            return []
+        from dexforge.tasks.feasibility import feasibility_directives
+
+        return feasibility_directives(cfg, report, stage_targets, req)[0]
     out = _pass_a(cfg, report)
     cur = apply_directives(cfg, out) if out else cfg
     rep = run_checks(cur, joint_requirements=req, settle=False) if out else report

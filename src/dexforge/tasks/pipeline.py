@@ -25,6 +25,7 @@ from dexforge.scene.config import RandomizationConfig, SceneConfig
 from dexforge.tasks.configure import configure_scene, robot_context
 from dexforge.tasks.decompose import decompose
 from dexforge.tasks.errors import TaskGenError
+from dexforge.tasks.feasibility import stage_targets
 from dexforge.tasks.instruction import InstructionRefused
 from dexforge.tasks.library import library_context
 from dexforge.tasks.proposal import Proposal
@@ -53,6 +54,9 @@ class GenerateOptions:
     resume: bool = False
     render: bool = True
     """False skips the PNG renders (tests/benchmarks of the checks only)."""
+    feasibility: bool = True
+    """Check an IK solution and a collision-free plan to every stage target in the refine loop
+    (:mod:`dexforge.tasks.feasibility`); a task that stays infeasible is reported as an error."""
     proposal_samples: int = 12
     """Independent proposals drawn per task; the most novel one (vs. the batch) is kept."""
     novelty_encoder: bool = True
@@ -153,9 +157,13 @@ def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dic
     cfg = cfg.model_copy(update={"name": task_dir.name, "instruction": opts.instruction or proposal.description,
                                  "description": proposal.description,
                                  "substitutions": list(proposal.substitutions)})
+    def targets_of(c: SceneConfig) -> list[dict]:
+        return stage_targets(decompose(client, proposal, c, objects=objects, robot=robot))
+
     result = refine_scene(client, cfg, task_description=proposal.description,
                           joint_requirements=selection["joint_requirements"],
-                          renders_dir=task_dir / "renders" if opts.render else None, max_rounds=opts.max_refine)
+                          renders_dir=task_dir / "renders" if opts.render else None, max_rounds=opts.max_refine,
+                          stage_targets=targets_of if opts.feasibility else None)
     atomic_write_json(task_dir / "refine.json", result.to_dict())
     stages = decompose(client, proposal, result.config, objects=objects, robot=robot)
     final = apply_default(result.config.model_copy(update={"stages": stages}), opts.randomization)
@@ -163,10 +171,23 @@ def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dic
     out = TaskOutcome(index=index, task_dir=task_dir.name, task_name=proposal.task_name,
                       passed_before=result.passed_before, passed_after=result.passed_after,
                       rounds=len(result.rounds), seconds=round(time.perf_counter() - t0, 3),
-                      description=proposal.description, substitutions=list(proposal.substitutions))
+                      description=proposal.description, substitutions=list(proposal.substitutions),
+                      error=infeasible_message(task_dir, result.infeasible))
+    if out.error:
+        progress(f"[generate] {task_dir.name}: {out.error}")
     atomic_write_json(task_dir / "summary.json", {**out.to_dict(), "template": proposal.template,
                                                   "assets": [o.asset for o in proposal.objects]})
     return out
+
+
+def infeasible_message(task_dir: Path, failed: list[dict]) -> str | None:
+    """The error of a task whose stage targets stay out of the arm's reach after refinement (None: fine)."""
+    if not failed:
+        return None
+    what = "; ".join(f"{c['data'].get('stage', '?')} ({c['object']}): {c['data'].get('reason')}" for c in failed)
+    return (f"kinematically infeasible after refinement: {what}. The critic found no nearby spot with a plan; "
+            f"move the object closer to the robot in {task_dir / 'task.yaml'} and run `dexforge refine "
+            f"{task_dir}`, or try another --seed")
 
 
 def _append_transcript(run_dir: Path, task_dir: Path) -> None:
@@ -295,7 +316,7 @@ def refine_task_dir(task_dir: str | Path, *, llm: str | None = None, max_refine:
     renders = task_dir / "renders" / f"refine_{stamp}" if render else None
     desc = prop.description if prop else (cfg.instruction or cfg.name)
     result = refine_scene(client, cfg, task_description=desc, joint_requirements=req, renders_dir=renders,
-                          max_rounds=max_refine)
+                          max_rounds=max_refine, stage_targets=(lambda c: stage_targets(c.stages)) if cfg.stages else None)
     final = result.config.model_copy(update={"stages": cfg.stages})
     write_task(task_dir, final)
     record = {**result.to_dict(), "renders": str(renders.relative_to(task_dir)) if renders else None,

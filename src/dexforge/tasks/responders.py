@@ -79,7 +79,7 @@ def answer_scene_critique(req: FMRequest) -> str:
     ctx = _ctx(req)
     cfg = parse_scene_dict(ctx["scene"])
     report = SceneReport.from_dict(ctx["checks"])
-    directives = critique(cfg, report, ctx.get("joint_requirements", {}))
+    directives = critique(cfg, report, ctx.get("joint_requirements", {}), stage_targets=ctx.get("stage_targets"))
     issues = describe_issues(report)
     lines = ["Scene observation: judged from the simulated scene's geometry "
              f"({len(report.checks)} checks, {len(issues)} failed)."]
