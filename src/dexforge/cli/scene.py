@@ -85,5 +85,27 @@ def export(
     typer.echo(str(out))
 
 
+@scene_app.command("import")
+def import_(
+    file: Path = typer.Argument(..., help="JSON list of {name, mesh, T_world_object (4x4), static}."),
+    out: Path = typer.Option(..., "--out", help="Scene YAML to write."),
+    robot: str = typer.Option("franka_gripper", help="Robot of the scene."),
+    instruction: str = typer.Option("", help="Instruction stored in the scene."),
+    json_out: bool = typer.Option(False, "--json"),
+):
+    """Real-to-sim: place reconstructed meshes at their estimated poses (static ones fixed) in a scene YAML."""
+    from dexforge.errors import ConfigError
+    from dexforge.scene.importer import import_scene
+
+    try:
+        path = import_scene(file, out, robot=robot, instruction=instruction)
+    except ConfigError as exc:
+        fail(f"{file}: {exc}")
+    if json_out:
+        echo_json({"scene": str(path)})
+    else:
+        typer.echo(str(path))
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(scene_app, name="scene")
