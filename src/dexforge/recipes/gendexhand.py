@@ -101,6 +101,9 @@ class TrainOptions:
     ee_control: bool = False
     """Without a prior: RL stages that move the arm act in palm-space deltas (``ee_delta``, IK per step)
     instead of joint deltas; hand-only stages always use joint deltas."""
+    stage_steps: int = STAGE_STEPS
+    """Control steps of one stage episode (``no_subgoal``: twice this for the whole task); small values are for
+    smoke tests."""
     plan_reuse: bool = True
     """Motion-planning stages shift a stored plan onto a randomized world whose start and goal are close
     (:mod:`dexforge.learn.plan_reuse`, collision-checked) instead of planning every world from scratch."""
@@ -129,7 +132,7 @@ def _pregrasp_flags(facts: list[StageFacts]) -> list[bool]:
     return [k + 1 < len(facts) and facts[k + 1].action == "grasp" for k in range(len(facts))]
 
 
-def mode_stages(cfg, mode: str, sim, *, prior: str = "tuned") -> list[RunStage]:
+def mode_stages(cfg, mode: str, sim, *, prior: str = "tuned", stage_steps: int = STAGE_STEPS) -> list[RunStage]:
     """The stages ``mode`` runs for the task ``cfg`` (SceneConfig with ``stages``).
 
     An RL stage whose prior moves the palm through the arm never runs in a mode that freezes the arm
@@ -142,18 +145,18 @@ def mode_stages(cfg, mode: str, sim, *, prior: str = "tuned") -> list[RunStage]:
     if mode == "no_subgoal":
         last = cfg.stages[-1]
         whole = StageFacts(**{**facts[-1].to_dict(), "actions": [f.to_dict() for f in facts], "has_target": False})
-        subs = [RunStage(st.name or st.instruction, st.instruction, "RL", "both", STAGE_STEPS, str(st.success or ""),
+        subs = [RunStage(st.name or st.instruction, st.instruction, "RL", "both", stage_steps, str(st.success or ""),
                          st.target, f, pregrasp=pg)
                 for st, f, pg in zip(cfg.stages, facts, _pregrasp_flags(facts), strict=True)]
         return [RunStage("task", cfg.instruction or "; ".join(s.instruction for s in cfg.stages), "RL", "both",
-                         TASK_STEPS, str(last.success or ""), None, whole, subs)]
+                         stage_steps * TASK_STEPS // STAGE_STEPS, str(last.success or ""), None, whole, subs)]
     out = []
     for st, f, pg in zip(cfg.stages, facts, _pregrasp_flags(facts), strict=True):
         method = st.method if mode == "motion_planning" else "RL"
         control = "both" if mode == "subgoals" else st.control_joint
         if method == "RL":
             control = consistent_mode(f.action, control, prior=prior)
-        out.append(RunStage(st.name or st.instruction, st.instruction, method, control, STAGE_STEPS,
+        out.append(RunStage(st.name or st.instruction, st.instruction, method, control, stage_steps,
                             str(st.success or ""), st.target, f, pregrasp=pg))
     return out
 
@@ -208,7 +211,8 @@ class TaskRunner:
         self.out = self.task_dir / "policy" / self.opts.mode
         self.out.mkdir(parents=True, exist_ok=True)
         self.sim = BatchSim.from_scene(self.cfg, self.opts.num_envs, seed=self.opts.seed)
-        self.stages = mode_stages(self.cfg, self.opts.mode, self.sim, prior=self.opts.prior)
+        self.stages = mode_stages(self.cfg, self.opts.mode, self.sim, prior=self.opts.prior,
+                                  stage_steps=self.opts.stage_steps)
         self._client = client
         self.init_state = self.sim.get_state()[:1].copy()  # [1, S] (scene reset; randomised per world on reset)
         lay = self.sim.layout
