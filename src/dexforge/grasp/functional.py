@@ -30,7 +30,15 @@ from dexforge.grasp.hand import (
     so3_right_jacobian,
 )
 from dexforge.grasp.init import InitialSample, sample_initial
-from dexforge.grasp.metric import DEFAULT_MU, DEFAULT_NS, ferrari_canny, min_weight_lp, primitive_wrenches
+from dexforge.grasp.metric import (
+    DEFAULT_MU,
+    DEFAULT_NS,
+    cone_edges_jacobian,
+    cross3,
+    ferrari_canny,
+    min_weight_lp,
+    primitive_wrenches,
+)
 
 ALGORITHMS = ("LD_SLSQP", "LD_MMA", "LN_COBYLA")
 """nlopt algorithms the synthesizer accepts (measured against each other in ``bench/bench_grasp.py``)."""
@@ -58,6 +66,12 @@ class GraspConfig:
     """nlopt algorithm (one of :data:`ALGORITHMS`)."""
     max_evals: int = 60
     """Objective evaluations per attempt."""
+    settle_iters: int = 15
+    """Damped-least-squares iterations that project the IK sample onto the constraints before nlopt."""
+    settle_reject: float = 0.005
+    """Resample without running nlopt when the settled sample still violates a constraint by more (m)."""
+    polish_evals: int = 10
+    """Evaluations nlopt may spend raising l* after its first feasible point."""
     max_attempts: int = 30
     """Attempts (resampled q0) per requested grasp before giving up on it."""
     pos_bound: float = 0.05
@@ -156,10 +170,11 @@ class _Problem:
         f = W[:3].T.reshape(4, ns, 3)  # [4, ns, 3]
         arm = c.point - h.object_com  # [4, 3]
         # d(arm x f) = d arm x f + arm x df;  a.(d arm x f) = d arm.(f x a);  a.(arm x df) = df.(a x arm)
-        g_arm = np.einsum("kjc->kc", np.cross(f, Gt))  # [4, 3] dl/d arm
-        g_f = Gf + np.cross(Gt, arm[:, None, :])  # [4, ns, 3] dl/df total
-        # df_kj = -dn_k (tangent rotation ignored: second order for the cone's axis)
-        g_n = -g_f.sum(axis=1)  # [4, 3] dl/d(outward normal)
+        g_arm = cross3(f, Gt).sum(axis=1)  # [4, 3] dl/d arm
+        g_f = Gf + cross3(Gt, arm[:, None, :])  # [4, ns, 3] dl/df total
+        # f_kj = F(n_in_k) with n_in = -n_out; the tangent frame turns with the normal
+        Df = cone_edges_jacobian(-c.normal, cfg.mu, ns)  # [4, ns, 3, 3]
+        g_n = -np.einsum("kjc,kjcd->kd", g_f, Df)  # [4, 3] dl/d(outward normal)
         assert m == 4 * ns
         return np.einsum("kc,kcx->x", g_arm, c.jac_point) + np.einsum("kc,kcx->x", g_n, c.jac_normal)
 
@@ -170,27 +185,103 @@ class _Problem:
                     and v["act_cos"] >= self.cos_angle - 1e-6)
 
 
+def _bounds(h: HandObject, s: InitialSample, cfg: GraspConfig) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.concatenate([s.x0[:3] - cfg.pos_bound, np.full(3, -cfg.rot_bound), h.joint_range[:, 0]])
+    hi = np.concatenate([s.x0[:3] + cfg.pos_bound, np.full(3, cfg.rot_bound), h.joint_range[:, 1]])
+    return lo, hi
+
+
+def _settle_residual(prob: _Problem, x: np.ndarray, cfg: GraspConfig, cos_half: float):
+    v = prob.eval(x)
+    c = v["contacts"]
+    k = prob.k_act
+    pen_res = np.minimum(v["pen"] + 0.5 * cfg.penetration_margin, 0.0)  # [H]
+    al = v["act_cos"] - cos_half
+    r = np.concatenate([v["contact"], pen_res, c.point[k] - prob.p_act, [ALIGN_SCALE * min(al, 0.0)]])
+    J = np.vstack([v["grad_contact"], v["grad_pen"] * (pen_res < 0)[:, None], c.jac_point[k],
+                   ALIGN_SCALE * (al < 0) * v["grad_act_cos"][None]])
+    return v, r, J
+
+
+def settle(prob: _Problem, x: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """Levenberg–Marquardt on the constraint residuals (the IK half of the initialization): pads onto the
+    surface, penetrations out, the activation contact onto p_act and its pad towards d_act.
+
+    Residuals (m): pad distances [4]; penetration beyond half the margin [H] (active ones); activation
+    contact - p_act [3]; ``ALIGN_SCALE * (u . d_act - cos(delta_angle / 2))`` when negative [1]. A step is
+    kept only if it lowers |r| (else the damping grows); steps are capped at ``SETTLE_MAX_STEP``.
+    """
+    lo, hi = _bounds(prob.h, prob.s, cfg)
+    cos_half = float(np.cos(np.radians(cfg.delta_angle_deg / 2)))
+    x = np.clip(x, lo, hi)
+    v, r, J = _settle_residual(prob, x, cfg, cos_half)
+    lam = SETTLE_DAMPING
+    for _ in range(cfg.settle_iters):
+        if _geometric_ok(v, prob, cfg):
+            break
+        dx = np.linalg.solve(J.T @ J + lam * np.eye(NX), -J.T @ r)
+        dx = np.clip(dx, -SETTLE_MAX_STEP, SETTLE_MAX_STEP)
+        x_new = np.clip(x + dx, lo, hi)
+        v_new, r_new, J_new = _settle_residual(prob, x_new, cfg, cos_half)
+        if r_new @ r_new < r @ r:
+            x, v, r, J = x_new, v_new, r_new, J_new
+            lam = max(lam / 3, 1e-7)
+        else:
+            lam *= 5
+    return x
+
+
+SETTLE_MAX_STEP = np.array([0.005] * 3 + [0.08] * 3 + [0.15] * 16)
+"""Largest settle step per variable: 5 mm, 0.08 rad of hand rotation, 0.15 rad per joint."""
+ALIGN_SCALE = 0.05
+"""Metres per unit of (cos) misalignment in the settle residual."""
+SETTLE_DAMPING = 1e-4
+"""Levenberg damping of the settle step (m^2)."""
+
+
+def _geometric_ok(v: dict, prob: _Problem, cfg: GraspConfig) -> bool:
+    return bool(np.all(np.abs(v["contact"]) <= cfg.contact_tol) and np.all(v["pen"] >= -cfg.penetration_margin)
+                and v["act_dist"] <= cfg.delta_dist and v["act_cos"] >= prob.cos_angle)
+
+
+def _violation(v: dict, prob: _Problem, cfg: GraspConfig) -> float:
+    """Largest geometric constraint violation (m; alignment as ALIGN_SCALE * cos gap)."""
+    return float(max(np.abs(v["contact"]).max(), -v["pen"].min() - cfg.penetration_margin,
+                     v["act_dist"] - cfg.delta_dist, ALIGN_SCALE * (prob.cos_angle - v["act_cos"]), 0.0))
+
+
 def _optimize(prob: _Problem, cfg: GraspConfig) -> np.ndarray:
+    """Settle, then nlopt; returns the best feasible x seen (or the settled x when none was)."""
     import nlopt
 
     h, s = prob.h, prob.s
-    lo = np.concatenate([s.x0[:3] - cfg.pos_bound, np.full(3, -cfg.rot_bound), h.joint_range[:, 0]])
-    hi = np.concatenate([s.x0[:3] + cfg.pos_bound, np.full(3, cfg.rot_bound), h.joint_range[:, 1]])
+    lo, hi = _bounds(h, s, cfg)
+    x_start = settle(prob, s.x0, cfg) if cfg.settle_iters else s.x0
+    best = {"x": x_start.copy(), "feasible": False, "l": -np.inf, "first": None}
+    prob.status = "settled"
+    v0 = prob.eval(x_start)
+    if prob.feasible(v0):
+        best.update(feasible=True, l=v0["l"], first=prob.evals)
+    if _violation(v0, prob, cfg) > cfg.settle_reject:
+        prob.status = "rejected after settle"
+        return best["x"]
     opt = nlopt.opt(getattr(nlopt, cfg.algorithm), NX)
     opt.set_lower_bounds(lo)
     opt.set_upper_bounds(hi)
-    best = {"x": s.x0.copy(), "feasible": False, "l": -np.inf}
-
-    def track(x, v):
-        if prob.feasible(v) and v["l"] > best["l"]:
-            best.update(x=x.copy(), feasible=True, l=v["l"])
 
     def objective(x, grad):
         v = prob.eval(x)
-        track(x, v)
+        if prob.feasible(v) and v["l"] > best["l"]:
+            best.update(x=x.copy(), feasible=True, l=v["l"])
+            if best["first"] is None:
+                best["first"] = prob.evals
         if grad.size:
             grad[:] = v["grad_l"]
+        if best["first"] is not None and prob.evals - best["first"] >= cfg.polish_evals:
+            opt.force_stop()
         return v["l"]
+
+    two_sided = cfg.algorithm == "LD_MMA"  # MMA takes inequalities only: |d| <= tol as two of them
 
     def eq_contact(result, x, grad):
         v = prob.eval(x)
@@ -199,31 +290,36 @@ def _optimize(prob: _Problem, cfg: GraspConfig) -> np.ndarray:
             grad[:] = v["grad_contact"]
 
     n_pen = h.hand_geoms.size
+    n_extra = 8 if two_sided else 0
 
     def ineq(result, x, grad):
         v = prob.eval(x)
         result[0] = cfg.l_min - v["l"]
         result[1] = v["act_sq"] - (0.8 * cfg.delta_dist) ** 2
         result[2] = prob.cos_angle - v["act_cos"]
-        result[3:] = -v["pen"] - cfg.penetration_margin
+        result[3:3 + n_pen] = -v["pen"] - cfg.penetration_margin
+        if two_sided:
+            tol = 0.5 * cfg.contact_tol
+            result[3 + n_pen:] = np.concatenate([v["contact"] - tol, -v["contact"] - tol])
         if grad.size:
             grad[0] = -v["grad_l"]
             grad[1] = v["grad_act_sq"]
             grad[2] = -v["grad_act_cos"]
-            grad[3:] = -v["grad_pen"]
+            grad[3:3 + n_pen] = -v["grad_pen"]
+            if two_sided:
+                grad[3 + n_pen:] = np.vstack([v["grad_contact"], -v["grad_contact"]])
 
     opt.set_max_objective(objective)
-    opt.add_equality_mconstraint(eq_contact, np.full(4, 0.5 * cfg.contact_tol))
-    opt.add_inequality_mconstraint(ineq, np.full(3 + n_pen, 1e-5))
+    if not two_sided:
+        opt.add_equality_mconstraint(eq_contact, np.full(4, 0.5 * cfg.contact_tol))
+    opt.add_inequality_mconstraint(ineq, np.full(3 + n_pen + n_extra, 1e-5))
     opt.set_maxeval(cfg.max_evals)
     opt.set_xtol_abs(1e-5)
     try:
-        last = opt.optimize(np.clip(s.x0, lo, hi))
-        prob.status = opt.last_optimize_result()
-    except (nlopt.RoundoffLimited, RuntimeError, ValueError) as exc:
-        last = None  # the best feasible point seen so far is kept
-        prob.status = type(exc).__name__
-    prob.last = last
+        opt.optimize(np.clip(x_start, lo, hi))
+        prob.status = f"nlopt {opt.last_optimize_result()}"
+    except (nlopt.ForcedStop, nlopt.RoundoffLimited, nlopt.exception, RuntimeError, ValueError) as exc:
+        prob.status = type(exc).__name__  # the best feasible point seen so far is kept
     return best["x"]
 
 

@@ -7,7 +7,7 @@ rest pose. Geometry queries use MuJoCo's own collision code on the object's coll
 * **fingertip distance** — ``mj_geomDistance`` from a point (a 0.1 mm sphere at the centre of each
   distal pad capsule, no collision flags) to every collision geom of the object; the pad touches the
   surface when that distance equals the pad radius. The nearest-point pair gives the contact point and the
-  outward surface normal; the normal's derivative (the distance field's Hessian) is a forward difference
+  outward surface normal; the normal's derivative (the distance field's Hessian) is a central difference
   of the normal over the nearest geom.
 * **penetration** — ``mj_collision`` with a 4 mm margin: signed distances of every hand geom against the
   object and against the links of the *other* fingers (palm/finger and same-finger overlaps are part of
@@ -32,6 +32,7 @@ from dexforge.assets.objects.base import BuildRequest, ObjectInfo
 from dexforge.assets.robots._mjcf import to_spec
 from dexforge.assets.robots.leap import HAND_JOINTS, JOINTS_BY_FINGER, ROOT_BODY, leap_part
 from dexforge.errors import AssetError
+from dexforge.grasp.metric import skew
 
 FINGER_ORDER = ("thumb", "index", "middle", "ring")
 """Contact order (contract of this package): finger k's pad is contact k."""
@@ -51,10 +52,6 @@ HESSIAN_STEP = 1e-3
 """Central-difference step (m) of the surface normal."""
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
-
 def so3_exp(r: np.ndarray) -> np.ndarray:
     """Rotation vector [3] -> quaternion [4] (w, x, y, z)."""
     th = float(np.sqrt(r @ r))
@@ -67,7 +64,7 @@ def so3_exp(r: np.ndarray) -> np.ndarray:
 def so3_right_jacobian(r: np.ndarray) -> np.ndarray:
     """J_r(r) [3, 3]: body angular velocity = J_r(r) dr/dt for R = R0 exp(r)."""
     th = float(np.linalg.norm(r))
-    K = _skew(r)
+    K = skew(r)
     if th < 1e-6:
         return np.eye(3) - 0.5 * K
     return np.eye(3) - (1 - np.cos(th)) / th**2 * K + (th - np.sin(th)) / th**3 * (K @ K)
@@ -260,14 +257,17 @@ class HandObject:
             probe = int(self.probe_geom[k])
             sd, pt, g = self.nearest(probe)
             n = self._normal_at(centre[k], pt, sd - PROBE_RADIUS)
-            # Hessian of the distance field: forward differences of the normal on the nearest geom.
+            # Hessian of the distance field: central differences of the normal on the nearest geom.
             H = np.empty((3, 3))
             gx = d.geom_xpos[probe]
             for a in range(3):
                 gx[a] += HESSIAN_STEP
                 dd = mujoco.mj_geomDistance(m, d, probe, g, 0.5, ft)
-                H[:, a] = (self._normal_at(gx, ft[3:], dd) - n) / HESSIAN_STEP
-                gx[a] -= HESSIAN_STEP
+                n_plus = self._normal_at(gx, ft[3:], dd)
+                gx[a] -= 2 * HESSIAN_STEP
+                dd = mujoco.mj_geomDistance(m, d, probe, g, 0.5, ft)
+                H[:, a] = (n_plus - self._normal_at(gx, ft[3:], dd)) / (2 * HESSIAN_STEP)
+                gx[a] += HESSIAN_STEP
             H = 0.5 * (H + H.T)
             jc, jr = self.x_jacobian(centre[k], int(self.pad_body[k]), rot_jr)
             u = d.xmat[self.pad_body[k]].reshape(3, 3) @ self.pad_dir_local[k]
@@ -280,7 +280,7 @@ class HandObject:
             out.jac_normal[k] = Hj
             # point = centre - sd * n  =>  d point = jc - n (n^T jc) - sd * H jc
             out.jac_point[k] = jc - np.outer(n, n @ jc) - sd * Hj
-            out.jac_pad_dir[k] = -_skew(u) @ jr
+            out.jac_pad_dir[k] = -skew(u) @ jr
         return out
 
     def penetration(self, rot_jr: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:

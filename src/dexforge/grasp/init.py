@@ -4,7 +4,7 @@ For a randomly chosen activation finger (one of the four) the hand pose is solve
 floating base's inverse kinematics for one pad: with the fingers at a random pre-shape, rotate the hand so
 the pad faces along ``d_act`` (at a roll about ``d_act`` spread over ``candidates`` values), translate it
 so the pad touches the surface at ``p_act``, then close each other finger along a flexion line until its
-pad meets the surface (bisection on the pad distance). The candidate with the least penetration plus
+pad first meets the surface (a coarse scan, then bisection on the pad distance). The candidate with the least penetration plus
 summed pad gap is kept.
 """
 
@@ -24,7 +24,12 @@ _CLOSED = {"finger": (1.9, 0.0, 1.6, 1.4), "thumb": (1.9, 1.2, 1.6, 1.2)}
 _ACT_RANGE = {"finger": ((0.2, 1.0), (-0.15, 0.15), (0.2, 0.9), (0.1, 0.7)),
               "thumb": ((0.5, 1.5), (0.2, 1.0), (0.1, 0.8), (0.1, 0.7))}
 """Uniform ranges of the activation finger's random pre-shape, rad."""
-BISECT_STEPS = 10
+SCAN_STEPS = 8
+"""Samples along the open->closed line before bisecting the first touch (the distance is not monotone:
+a finger that misses the object passes it)."""
+BISECT_STEPS = 6
+PEN_WEIGHT = 3.0
+"""Weight of summed penetration (m) against summed pad gap (m) when ranking candidates."""
 
 
 @dataclass(frozen=True)
@@ -99,18 +104,23 @@ def _close_finger(h: HandObject, ref_pos, ref_quat, x: np.ndarray, f: str) -> No
         h.set_qpos(h.qpos(ref_pos, ref_quat, x), jacobians=False)
         return h.nearest(int(h.probe_geom[k]))[0] - h.pad_radius[k]
 
-    lo, hi = 0.0, 1.0
-    d_lo, d_hi = dist(lo), dist(hi)
-    if d_lo <= 0 or d_hi > 0:  # already touching when open, or never reaches: keep the closer end
-        dist(lo if abs(d_lo) < abs(d_hi) else hi)
-        return
-    for _ in range(BISECT_STEPS):
-        mid = 0.5 * (lo + hi)
-        if dist(mid) > 0:
-            lo = mid
-        else:
-            hi = mid
-    dist(hi)
+    grid = np.linspace(0.0, 1.0, SCAN_STEPS + 1)
+    ds = []
+    for i, sv in enumerate(grid):
+        ds.append(dist(sv))
+        if ds[-1] <= 0:  # first touch along the line: bisect between the previous sample and this one
+            if i == 0:
+                return
+            lo, hi = grid[i - 1], sv
+            for _ in range(BISECT_STEPS):
+                mid = 0.5 * (lo + hi)
+                if dist(mid) > 0:
+                    lo = mid
+                else:
+                    hi = mid
+            dist(hi)
+            return
+    dist(grid[int(np.argmin(ds))])  # never touches: stop where the pad came closest
 
 
 def _preshape(h: HandObject, finger: str, rng: np.random.Generator) -> np.ndarray:
@@ -126,7 +136,7 @@ def _preshape(h: HandObject, finger: str, rng: np.random.Generator) -> np.ndarra
 
 
 def sample_initial(h: HandObject, p_act: np.ndarray, d_act: np.ndarray, rng: np.random.Generator, *,
-                   finger: str | None = None, candidates: int = 12) -> InitialSample:
+                   finger: str | None = None, candidates: int = 24) -> InitialSample:
     """One q0 with ``finger`` (random if None) as the activation finger at p_act, pad along d_act.
 
     ``candidates`` (pre-shape, roll) pairs are solved and closed; the kept one has the least penetration
@@ -154,7 +164,7 @@ def sample_initial(h: HandObject, p_act: np.ndarray, d_act: np.ndarray, rng: np.
         val, _ = h.penetration(None)
         pen = float(np.sum(np.clip(-val, 0, None)))
         gap = sum(abs(h.nearest(int(h.probe_geom[j]))[0] - h.pad_radius[j]) for j in range(4) if j != k)
-        score = pen + gap
+        score = PEN_WEIGHT * pen + gap
         if best is None or score < best[0]:
             best = (score, pos, quat, x.copy())
     _, pos, quat, x = best

@@ -64,13 +64,31 @@ class MinWeightResult:
         return np.outer(self.dual, self.alpha)
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis [..., 3] (broadcasting); ~5x cheaper than ``np.cross`` on small arrays."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """[..., 3] -> [..., 3, 3] with skew(a) @ b = a x b."""
+    v = np.asarray(v, dtype=float)
+    z = np.zeros(v.shape[:-1])
+    x, y, w = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
+
+
+def _helper_axis(n: np.ndarray) -> np.ndarray:
+    return np.where(np.abs(n[..., :1]) < 0.9, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))  # [..., 3]
+
+
 def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit tangents orthogonal to each normal. normals [..., 3] -> (t1 [..., 3], t2 [..., 3])."""
     n = np.asarray(normals, dtype=float)
-    helper = np.where(np.abs(n[..., :1]) < 0.9, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))  # [..., 3]
-    t1 = np.cross(n, helper)
+    t1 = cross3(n, _helper_axis(n))
     t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
-    return t1, np.cross(n, t1)
+    return t1, cross3(n, t1)
 
 
 def cone_edges(normals: np.ndarray, mu: float = DEFAULT_MU, ns: int = DEFAULT_NS) -> np.ndarray:
@@ -84,6 +102,24 @@ def cone_edges(normals: np.ndarray, mu: float = DEFAULT_MU, ns: int = DEFAULT_NS
     phi = 2 * np.pi * np.arange(ns) / ns  # [ns]
     c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]  # [ns, 1]
     return n[..., None, :] + mu * (c * t1[..., None, :] + s * t2[..., None, :])
+
+
+def cone_edges_jacobian(normals: np.ndarray, mu: float = DEFAULT_MU, ns: int = DEFAULT_NS) -> np.ndarray:
+    """d f_ij / d n_i of :func:`cone_edges` (tangent frames included). normals [nc, 3] -> [nc, ns, 3, 3].
+
+    With ``t1 = (n x h) / |n x h|`` and ``t2 = n x t1`` (``h`` the fixed helper axis of
+    :func:`tangent_frames`): ``dt1 = (I - t1 t1^T) (-[h]x dn) / |n x h|``, ``dt2 = -[t1]x dn + [n]x dt1``.
+    """
+    n = np.asarray(normals, dtype=float)  # [nc, 3]
+    h = _helper_axis(n)
+    nh = cross3(n, h)
+    t1 = nh / np.linalg.norm(nh, axis=-1, keepdims=True)
+    P1 = np.eye(3) - t1[:, :, None] * t1[:, None, :]  # [nc, 3, 3]
+    Dt1 = -(P1 @ skew(h)) / np.linalg.norm(nh, axis=-1)[:, None, None]  # [nc, 3, 3]
+    Dt2 = -skew(t1) + skew(n) @ Dt1
+    phi = 2 * np.pi * np.arange(ns) / ns
+    c, s = np.cos(phi)[None, :, None, None], np.sin(phi)[None, :, None, None]
+    return np.eye(3) + mu * (c * Dt1[:, None] + s * Dt2[:, None])  # [nc, ns, 3, 3]
 
 
 def primitive_wrenches(points: np.ndarray, normals: np.ndarray, *, center=None, rho: float = 1.0,
@@ -102,7 +138,7 @@ def primitive_wrenches(points: np.ndarray, normals: np.ndarray, *, center=None, 
     c = np.zeros(3) if center is None else np.asarray(center, dtype=float)
     f = cone_edges(n, mu, ns)  # [..., nc, ns, 3]
     arm = (p - c)[..., None, :]  # [..., nc, 1, 3]
-    tau = np.cross(np.broadcast_to(arm, f.shape), f) / rho  # [..., nc, ns, 3]
+    tau = cross3(arm, f) / rho  # [..., nc, ns, 3]
     w = np.concatenate([f, tau], axis=-1)  # [..., nc, ns, 6]
     lead = w.shape[:-3]
     return np.swapaxes(w.reshape(*lead, -1, 6), -1, -2)  # [..., 6, m]
@@ -260,5 +296,6 @@ def ferrari_canny(points, normals, *, center=None, rho: float = 1.0, mu: float =
     return max(eps, 0.0)
 
 
-__all__ = ["DEFAULT_MU", "DEFAULT_NS", "LSTAR_INFEASIBLE", "MinWeightResult", "cone_edges", "ferrari_canny",
+__all__ = ["DEFAULT_MU", "DEFAULT_NS", "LSTAR_INFEASIBLE", "MinWeightResult", "cone_edges", "cone_edges_jacobian",
+           "cross3", "ferrari_canny", "skew",
            "min_weight_lp", "min_weight_metric", "primitive_wrenches", "tangent_frames"]
