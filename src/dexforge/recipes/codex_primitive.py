@@ -1,0 +1,308 @@
+"""CoDex's grasp-move-actuate primitive on ``franka_leap`` (CoDex A.4, Fig. 9), batched over worlds.
+
+Per world the primitive gets a grasp candidate (hand pose in the tool frame + 16 joints + activation finger,
+from ``dexforge.grasp.synthesize``), the tool's VLM-CEM goal pose, and an optional 38-D policy action
+(zero = the primitive alone):
+
+====  =================================================================================================
+step  what happens
+====  =================================================================================================
+1     teleport: the arm is set (IK, ``control.ik.solve_pose``) so the palm is at the pre-pre-contact pose,
+      ``prepre_backoff`` behind the grasp along the palm normal; fingers at the pre-grasp joints
+2     pre-grasp: the palm moves to ``pregrasp_backoff`` behind the grasp, fingers at the pre-grasp joints
+      ``j_pre = j_cand * fraction`` (fraction = ``pregrasp_fraction + 0.4 * a[16:32]``, clipped to [0, 1])
+3     grasp pose: the palm moves to the grasp pose (+ residual ``a[32:38]``: 2 cm, 0.15 rad per unit)
+4     close: fingers to ``j_cand + 0.5 * a[:16]``; the non-activation fingers squeeze ``squeeze`` rad further
+5     lift: the palm rises ``lift_height``
+6     move: the palm carries the tool to the goal pose (palm goal = T_goal o T_tool->palm measured after lift)
+7     actuate: the activation finger's flexion joints close ``actuate_close`` rad further
+====  =================================================================================================
+
+Palm motion is tracked on the arm joints by :class:`dexforge.control.primitives.PalmController` (batched
+damped least squares). :class:`Outcome` carries the paper's four criteria per world and the quantities the
+RL reward (``codex_rl``) is built from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from dexforge.control.primitives import PalmController, PrimitiveConfig
+from dexforge.utils.quat import quat_conj, quat_from_axis_angle_batch, quat_mul, quat_rotate, quat_slerp
+
+FINGER_GROUP = {"thumb": 0, "index": 1, "middle": 2, "ring": 3}
+"""Activation finger -> contact group index (th, ff, mf, rf, lf, palm) and observation code."""
+FINGER_JOINTS = {"thumb": ("th_mcp", "th_ipl"), "index": ("if_mcp", "if_pip", "if_dip"),
+                 "middle": ("mf_mcp", "mf_pip", "mf_dip"), "ring": ("rf_mcp", "rf_pip", "rf_dip")}
+"""Flexion joints of each finger (closing = increasing)."""
+ACTION_DIM = 38
+OBS_DIM = 23
+IX_GRASP = slice(0, 16)
+IX_PRE = slice(16, 32)
+IX_POSE = slice(32, 38)
+
+
+@dataclass(frozen=True)
+class GMAConfig:
+    """Grasp-move-actuate primitive settings (durations in control steps at 20 Hz)."""
+
+    prepre_backoff: float = 0.10
+    """Pre-pre-contact distance behind the grasp along the palm normal (m)."""
+    pregrasp_backoff: float = 0.04
+    """Pre-grasp distance behind the grasp (m)."""
+    pregrasp_fraction: float = 0.4
+    """Pre-grasp joints as a fraction of the grasp joints at zero action."""
+    approach_steps: int = 15
+    grasp_steps: int = 15
+    close_steps: int = 15
+    squeeze: float = 0.25
+    """Extra closing (rad) of the non-activation fingers' flexion joints: grip force of position control."""
+    lift_height: float = 0.15
+    lift_steps: int = 25
+    move_steps: int = 60
+    actuate_steps: int = 20
+    actuate_close: float = 0.6
+    """Extra closing (rad) of the activation finger's flexion joints to actuate."""
+    grasp_residual: float = 0.5
+    """rad per unit action on the grasp joints (paper: 0.5)."""
+    pose_residual_pos: float = 0.02
+    """m per unit action of the residual hand position."""
+    pose_residual_rot: float = 0.15
+    """rad per unit action of the residual hand rotation."""
+    stable_dist: float = 0.04
+    """Tool drift in the palm frame (m) up to which the grasp counts as stable (paper Table 2: 0.04)."""
+    lift_min: float = 0.1
+    """Height gain (m) of the tool that counts as lifted (paper: 0.1)."""
+    moved_dist: float = 0.04
+    """Effect point to goal effect location (m) that counts as moved to the task pose."""
+    moved_angle_deg: float = 25.0
+    """Functional-axis angle to the goal axis (deg) that counts as moved."""
+
+    @property
+    def total_steps(self) -> int:
+        return (self.approach_steps + self.grasp_steps + self.close_steps + self.lift_steps + self.move_steps
+                + self.actuate_steps)
+
+
+@dataclass
+class Episode:
+    """Per-world inputs of one batch of primitive executions (tool frame = the tool at rest, origin)."""
+
+    hand_pos: np.ndarray  # [N, 3] grasp palm position, tool frame
+    hand_quat: np.ndarray  # [N, 4] grasp palm orientation, tool frame
+    joints: np.ndarray  # [N, 16] candidate grasp joints (HAND_JOINTS order)
+    finger: np.ndarray  # [N] int activation finger (FINGER_GROUP)
+    goal_pos: np.ndarray  # [N, 3] tool goal position (world)
+    goal_quat: np.ndarray  # [N, 4]
+    p_eff_obj: np.ndarray  # [3] effect point, tool frame
+    axis_obj: np.ndarray  # [3] functional axis, tool frame
+
+
+@dataclass
+class Outcome:
+    """Per-world results of one execution."""
+
+    stable: np.ndarray  # [N] bool: grasp held through lifting
+    lifted: np.ndarray  # [N] bool
+    moved: np.ndarray  # [N] bool
+    actuated: np.ndarray  # [N] bool
+    holistic: np.ndarray  # [N] bool
+    drift: np.ndarray  # [N] tool drift in the palm frame at the end (m)
+    eff_dist: np.ndarray  # [N] effect point to goal location (m)
+    axis_cos: np.ndarray  # [N] functional axis vs goal axis
+    upright_cos: np.ndarray  # [N] tool up vs goal up
+    act_level: np.ndarray  # [N] max activation level (1 = threshold)
+    finger_force: np.ndarray  # [N] max activation-finger contact force while actuating (N)
+    collision: np.ndarray  # [N] bool: the hand touched the target object or the tool hit it
+    frames: list[np.ndarray]
+
+    def rates(self) -> dict:
+        return {k: float(getattr(self, k).mean()) for k in ("stable", "moved", "actuated", "holistic")}
+
+
+def palm_offset(built) -> tuple[np.ndarray, np.ndarray]:
+    """Palm site pose in the ``leap_base`` frame (what grasp candidates' hand poses are given in)."""
+    m = built.model
+    d = built.make_data()
+    b = m.body(f"{built.robot.prefix}leap_base").id
+    s = built.robot.palm_site_id
+    rb = d.xmat[b].reshape(3, 3)
+    rel_pos = rb.T @ (d.site_xpos[s] - d.xpos[b])
+    q_site = np.zeros(4)
+    mujoco.mju_mat2Quat(q_site, d.site_xmat[s])
+    return rel_pos, quat_mul(quat_conj(d.xquat[b]), q_site)
+
+
+def _state_offset(model, bit: int) -> int:
+    sig = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+    return sum(mujoco.mj_stateSize(model, 1 << b) for b in range(bit) if sig & (1 << b))
+
+
+class GraspMoveActuate:
+    """Runs the primitive in all worlds of a :class:`~dexforge.sim.batch.BatchSim` at once."""
+
+    def __init__(self, sim, tool: str, cfg: GMAConfig | None = None):
+        self.sim, self.tool, self.cfg = sim, tool, cfg or GMAConfig()
+        self.built = sim.scene
+        lay = sim.layout
+        self.arm = np.asarray(lay.groups["arm"], dtype=np.int64)
+        self.hand = np.asarray(lay.groups["hand"], dtype=np.int64)
+        names = [n.split("/")[-1] for n in self.built.robot.info.joints]
+        hand_names = [names[j] for j in self.hand]
+        self.flex = {f: np.array([hand_names.index(j) for j in js]) for f, js in FINGER_JOINTS.items()}
+        self.palm_rel = palm_offset(self.built)
+        self.ctrl = PalmController(sim, PrimitiveConfig(max_joint_step=0.06, damping=0.05))
+        self._q_off = _state_offset(sim.model, 1)
+        self._c_off = _state_offset(sim.model, 5)
+
+    # --------------------------------------------------------------------------------------- helpers
+
+    def world_palm(self, ep: Episode, a: np.ndarray, tool_pos, tool_quat):
+        """Grasp palm pose in the world [N, 3], [N, 4] with the residual hand pose applied (palm frame)."""
+        c = self.cfg
+        rel_p, rel_q = self.palm_rel
+        q_palm_obj = quat_mul(ep.hand_quat, rel_q)  # [N, 4]
+        p_palm_obj = ep.hand_pos + quat_rotate(ep.hand_quat, np.broadcast_to(rel_p, ep.hand_pos.shape))
+        q = quat_mul(tool_quat, q_palm_obj)
+        p = tool_pos + quat_rotate(tool_quat, p_palm_obj)
+        dp = quat_rotate(q, c.pose_residual_pos * a[:, 32:35])
+        rv = c.pose_residual_rot * a[:, 35:38]
+        ang = np.linalg.norm(rv, axis=-1)
+        axis = np.where(ang[:, None] > 1e-9, rv / np.maximum(ang[:, None], 1e-12), np.array([1.0, 0, 0]))
+        return p + dp, quat_mul(q, quat_from_axis_angle_batch(axis, ang))
+
+    def _teleport(self, palm_pos, palm_quat, hand_targets) -> None:
+        from dexforge.control.ik import solve_pose
+
+        sim = self.sim
+        lay = sim.layout
+        state = sim.get_state()
+        targets = sim.robot_qpos_target.copy()  # [N, J]
+        for i in range(sim.num_envs):
+            qpos = state[i, self._q_off : self._q_off + sim.model.nq]
+            q = solve_pose(sim.model, lay, qpos, palm_pos[i], palm_quat[i])
+            state[i, self._q_off + lay.qpos_adr[self.arm]] = q[lay.qpos_adr[self.arm]]
+            state[i, self._q_off + lay.qpos_adr[self.hand]] = hand_targets[i]
+            act = lay.actuator_ids
+            state[i, self._c_off + act[self.arm]] = q[lay.qpos_adr[self.arm]]
+            state[i, self._c_off + act[self.hand]] = hand_targets[i]
+            targets[i, self.arm] = q[lay.qpos_adr[self.arm]]
+            targets[i, self.hand] = hand_targets[i]
+        sim.set_state(state)
+        sim.set_joint_targets(targets)
+        self.ctrl.reset(np.arange(sim.num_envs))
+
+    def _track(self, pos, quat, hand) -> None:
+        sim = self.sim
+        ids = np.arange(sim.num_envs)
+        t = sim.robot_qpos_target.copy()
+        t[:, self.arm] = self.ctrl.arm_step(ids, pos, quat, t[:, self.arm])
+        t[:, self.hand] = hand
+        sim.set_joint_targets(t)
+        sim.step()
+
+    def _tool_pose(self):
+        return self.sim.object_pos(self.tool), self.sim.object_quat(self.tool)
+
+    # ------------------------------------------------------------------------------------------ run
+
+    def run(self, ep: Episode, action: np.ndarray | None = None, *, render=None) -> Outcome:
+        """Execute in every world (after ``sim.reset``); ``render(sim) -> frame`` records world 0."""
+        sim, c = self.sim, self.cfg
+        n = sim.num_envs
+        a = np.zeros((n, ACTION_DIM)) if action is None else np.clip(np.asarray(action, float), -1, 1)
+        rng = sim.layout.joint_range[self.hand]  # [16, 2]
+        grasp_j = np.clip(ep.joints + c.grasp_residual * a[:, IX_GRASP], rng[:, 0], rng[:, 1])
+        frac = np.clip(c.pregrasp_fraction + 0.4 * a[:, IX_PRE], 0.0, 1.0)
+        pre_j = np.clip(ep.joints * frac, rng[:, 0], rng[:, 1])
+        squeeze_j, actuate_j = grasp_j.copy(), grasp_j.copy()
+        for f, k in FINGER_GROUP.items():
+            rows = ep.finger == k
+            for g, idx in self.flex.items():
+                if g == f:
+                    actuate_j[np.ix_(rows, idx)] += c.actuate_close
+                else:
+                    squeeze_j[np.ix_(rows, idx)] += c.squeeze
+                    actuate_j[np.ix_(rows, idx)] += c.squeeze
+        squeeze_j = np.clip(squeeze_j, rng[:, 0], rng[:, 1])
+        actuate_j = np.clip(actuate_j, rng[:, 0], rng[:, 1])
+        tp0, tq0 = self._tool_pose()
+        gp, gq = self.world_palm(ep, a, tp0, tq0)
+        normal = quat_rotate(gq, np.broadcast_to([0.0, 0.0, 1.0], gp.shape))  # palm +z: towards the tool
+        frames: list[np.ndarray] = []
+
+        def rec():
+            if render is not None and sim.episode_step[0] % 3 == 0:
+                frames.append(render(sim))
+
+        self._teleport(gp - c.prepre_backoff * normal, gq, pre_j)
+        rec()
+        for s in range(c.approach_steps):
+            u = (s + 1) / c.approach_steps
+            back = c.prepre_backoff + (c.pregrasp_backoff - c.prepre_backoff) * u
+            self._track(gp - back * normal, gq, pre_j)
+            rec()
+        for s in range(c.grasp_steps):
+            u = (s + 1) / c.grasp_steps
+            self._track(gp - c.pregrasp_backoff * (1 - u) * normal, gq, pre_j)
+            rec()
+        for s in range(c.close_steps):
+            u = min(1.0, (s + 1) / (0.7 * c.close_steps))
+            self._track(gp, gq, pre_j + (squeeze_j - pre_j) * u)
+            rec()
+        tp1, tq1 = self._tool_pose()
+        pp1, pq1 = sim.palm_pos.copy(), sim.palm_quat.copy()
+        rel0 = quat_rotate(quat_conj(pq1), tp1 - pp1)  # [N, 3] tool in the palm frame after closing
+        for s in range(c.lift_steps):
+            u = min(1.0, (s + 1) / (0.8 * c.lift_steps))
+            self._track(pp1 + np.array([0, 0, c.lift_height * u]), pq1, squeeze_j)
+            rec()
+        tp2, tq2 = self._tool_pose()
+        pp2, pq2 = sim.palm_pos.copy(), sim.palm_quat.copy()
+        drift_lift = np.linalg.norm(quat_rotate(quat_conj(pq2), tp2 - pp2) - rel0, axis=-1)
+        lifted = (tp2[:, 2] - tp1[:, 2]) >= c.lift_min * 0.9
+        stable = lifted & (drift_lift <= c.stable_dist)
+        # palm goal keeping the tool-in-palm pose measured now
+        q_tp = quat_mul(quat_conj(tq2), pq2)  # palm in tool frame
+        p_tp = quat_rotate(quat_conj(tq2), pp2 - tp2)
+        goal_pq = quat_mul(ep.goal_quat, q_tp)
+        goal_pp = ep.goal_pos + quat_rotate(ep.goal_quat, p_tp)
+        for s in range(c.move_steps):
+            u = np.full(n, min(1.0, (s + 1) / (0.8 * c.move_steps)))
+            self._track(pp2 + (goal_pp - pp2) * u[:, None], quat_slerp(pq2, goal_pq, u), squeeze_j)
+            rec()
+        tp3, tq3 = self._tool_pose()
+        eff = tp3 + quat_rotate(tq3, np.broadcast_to(ep.p_eff_obj, tp3.shape))
+        goal_eff = ep.goal_pos + quat_rotate(ep.goal_quat, np.broadcast_to(ep.p_eff_obj, tp3.shape))
+        eff_dist = np.linalg.norm(eff - goal_eff, axis=-1)
+        ax = quat_rotate(tq3, np.broadcast_to(ep.axis_obj, tp3.shape))
+        gax = quat_rotate(ep.goal_quat, np.broadcast_to(ep.axis_obj, tp3.shape))
+        axis_cos = (ax * gax).sum(-1)
+        up = np.broadcast_to([0.0, 0.0, 1.0], tp3.shape)
+        upright_cos = (quat_rotate(tq3, up) * quat_rotate(ep.goal_quat, up)).sum(-1)
+        moved = stable & (eff_dist <= c.moved_dist) & (axis_cos >= np.cos(np.radians(c.moved_angle_deg)))
+        act_level = np.zeros(n)
+        force = np.zeros(n)
+        collision = sim.penetration("target") > 0.002
+        adr, thr, rest = sim.layout.objects[self.tool].activation
+        for s in range(c.actuate_steps):
+            u = min(1.0, (s + 1) / (0.5 * c.actuate_steps))
+            self._track(goal_pp, goal_pq, squeeze_j + (actuate_j - squeeze_j) * u)
+            q = sim.get_state()[:, self._q_off + adr]
+            act_level = np.maximum(act_level, np.abs(q - rest) / thr)
+            force = np.maximum(force, sim.contact_forces(self.tool)[np.arange(n), ep.finger])
+            collision |= sim.penetration("target") > 0.002
+            rec()
+        tp4, _ = self._tool_pose()
+        pp4, pq4 = sim.palm_pos.copy(), sim.palm_quat.copy()
+        drift = np.linalg.norm(quat_rotate(quat_conj(pq4), tp4 - pp4) - rel0, axis=-1)
+        actuated = stable & (act_level >= 1.0) & (drift <= 2 * c.stable_dist)
+        return Outcome(stable, lifted, moved, actuated, stable & moved & actuated, drift, eff_dist, axis_cos,
+                       upright_cos, act_level, force, collision, frames)
+
+
+__all__ = ["ACTION_DIM", "FINGER_GROUP", "OBS_DIM", "Episode", "GMAConfig", "GraspMoveActuate", "Outcome",
+           "palm_offset"]
