@@ -60,9 +60,9 @@ def test_edge_scene_passes_physics_but_not_feasibility():
     assert "00_approach_microwave" in chk.message
 
 
-def test_refine_loop_relocates_the_infeasible_object_before_training():
+def test_refine_loop_relocates_the_infeasible_object_before_training(tmp_path):
     res = refine_scene(get_client("heuristic"), EDGE, task_description="open the microwave door",
-                       joint_requirements={"microwave": "closed"}, max_rounds=2,
+                       joint_requirements={"microwave": "closed"}, max_rounds=2, renders_dir=tmp_path / "renders", render_size=(96, 72),
                        stage_targets=lambda c: stage_targets(c.stages))
     first, last = res.rounds[0], res.rounds[-1]
     assert not first["passed"] and first["failed"] == ["feasible:microwave"]
@@ -75,6 +75,18 @@ def test_refine_loop_relocates_the_infeasible_object_before_training():
     assert np.linalg.norm(after - base) <= 0.9 and after[0] > base[0]  # still in front, within the arm's ring
     # the relocated scene really is plannable
     assert all(c.passed for c in check_feasibility(res.config, stage_targets(res.config.stages)))
+    # the report shows every round: its three views, the critique and the directives applied
+    from dexforge.scene.io import save_scene
+    from dexforge.tasks.report import generation_sections
+    from dexforge.utils.io import atomic_write_json
+
+    save_scene(res.config, tmp_path / "task.yaml")
+    atomic_write_json(tmp_path / "refine.json", res.to_dict())
+    secs = generation_sections(tmp_path)
+    assert "open the microwave door" in secs[0].text
+    rounds = [s for s in secs if s.title.startswith("Refine round")]
+    assert len(rounds) == len(res.rounds) and all(len(s.images) == 3 for s in rounds)
+    assert "feasible" in rounds[0].text and any(r["kind"] == "directive" for r in rounds[0].table)
 
 
 def test_framed_views_show_every_object_inside_the_image():

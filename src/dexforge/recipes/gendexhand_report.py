@@ -93,6 +93,9 @@ def write_run_report(out: Path, runner: TaskRunner, res: dict[str, Any]) -> dict
     ]
     if "collect" in res:
         sections.append(Section("Dataset", table=[res["collect"]]))
+    from dexforge.tasks.report import generation_sections
+
+    sections = generation_sections(runner.task_dir) + sections  # instruction, substitutions, refine rounds
     rep = write_report(out / "report.html", f"dexforge run: {runner.cfg.instruction}", sections,
                        summary={"mode": runner.opts.mode, "success_rate": ev["success_rate"],
                                 "seconds": res.get("seconds", 0.0)})
