@@ -66,7 +66,9 @@ class GraspConfig:
     """nlopt algorithm (one of :data:`ALGORITHMS`)."""
     max_evals: int = 60
     """Objective evaluations per attempt."""
-    settle_iters: int = 15
+    ik_candidates: int = 12
+    """(pre-shape, roll) candidates the IK sampler solves per attempt (the best one is kept)."""
+    settle_iters: int = 25
     """Damped-least-squares iterations that project the IK sample onto the constraints before nlopt."""
     settle_reject: float = 0.005
     """Resample without running nlopt when the settled sample still violates a constraint by more (m)."""
@@ -132,24 +134,29 @@ class _Problem:
         self.cos_angle = float(np.cos(np.radians(cfg.delta_angle_deg)))
         self.evals = 0
 
-    def eval(self, x: np.ndarray) -> dict:
-        key = x.tobytes()
+    def eval(self, x: np.ndarray, *, metric: bool = True) -> dict:
+        """Values and gradients at x; ``metric=False`` (the settle) skips l* and the surface Hessian."""
+        key = (x.tobytes(), metric)
         if key == self._key:
             return self._val
         self.evals += 1
         h, cfg = self.h, self.cfg
         h.set_qpos(h.qpos(self.s.ref_pos, self.s.ref_quat, x))
         Jr = so3_right_jacobian(x[IX_ROT])
-        c = h.contacts(Jr)
+        c = h.contacts(Jr, hessian=metric)
         pen, pen_grad = h.penetration(Jr)
-        # metric: inward normals = -outward; W [6, 16]
-        W = primitive_wrenches(c.point, -c.normal, center=h.object_com, rho=h.rho, mu=cfg.mu, ns=cfg.ns)
-        lp = min_weight_lp(W)
-        grad_l = self._metric_grad(lp, c, W) if lp.value > -1 else np.zeros(NX)
+        if metric:
+            # metric: inward normals = -outward; W [6, 16]
+            W = primitive_wrenches(c.point, -c.normal, center=h.object_com, rho=h.rho, mu=cfg.mu, ns=cfg.ns)
+            lp = min_weight_lp(W)
+            lval = lp.value
+            grad_l = self._metric_grad(lp, c, W) if lp.value > -1 else np.zeros(NX)
+        else:
+            lval, grad_l = -np.inf, np.zeros(NX)
         k = self.k_act
         e = c.point[k] - self.p_act
         val = {
-            "l": lp.value, "grad_l": grad_l,
+            "l": lval, "grad_l": grad_l,
             "contact": c.dist.copy(), "grad_contact": np.einsum("ki,kix->kx", c.normal, c.jac_centre),
             "pen": pen, "grad_pen": pen_grad,
             "act_dist": float(np.linalg.norm(e)), "act_sq": float(e @ e), "grad_act_sq": 2 * e @ c.jac_point[k],
@@ -179,6 +186,7 @@ class _Problem:
         return np.einsum("kc,kcx->x", g_arm, c.jac_point) + np.einsum("kc,kcx->x", g_n, c.jac_normal)
 
     def feasible(self, v: dict) -> bool:
+        """All constraints met at an evaluation made with ``metric=True``."""
         cfg = self.cfg
         return bool(v["l"] >= cfg.l_min and np.all(np.abs(v["contact"]) <= cfg.contact_tol)
                     and np.all(v["pen"] >= -cfg.penetration_margin - 1e-4) and v["act_dist"] <= cfg.delta_dist
@@ -192,7 +200,7 @@ def _bounds(h: HandObject, s: InitialSample, cfg: GraspConfig) -> tuple[np.ndarr
 
 
 def _settle_residual(prob: _Problem, x: np.ndarray, cfg: GraspConfig, cos_half: float):
-    v = prob.eval(x)
+    v = prob.eval(x, metric=False)
     c = v["contacts"]
     k = prob.k_act
     pen_res = np.minimum(v["pen"] + 0.5 * cfg.penetration_margin, 0.0)  # [H]
@@ -265,62 +273,73 @@ def _optimize(prob: _Problem, cfg: GraspConfig) -> np.ndarray:
     if _violation(v0, prob, cfg) > cfg.settle_reject:
         prob.status = "rejected after settle"
         return best["x"]
+    S = X_SCALE  # nlopt works on z = x / S (unit-sized moves in every coordinate)
     opt = nlopt.opt(getattr(nlopt, cfg.algorithm), NX)
-    opt.set_lower_bounds(lo)
-    opt.set_upper_bounds(hi)
+    opt.set_lower_bounds(lo / S)
+    opt.set_upper_bounds(hi / S)
 
-    def objective(x, grad):
+    def objective(z, grad):
+        x = z * S
         v = prob.eval(x)
         if prob.feasible(v) and v["l"] > best["l"]:
             best.update(x=x.copy(), feasible=True, l=v["l"])
             if best["first"] is None:
                 best["first"] = prob.evals
         if grad.size:
-            grad[:] = v["grad_l"]
+            grad[:] = L_SCALE * v["grad_l"] * S
         if best["first"] is not None and prob.evals - best["first"] >= cfg.polish_evals:
             opt.force_stop()
-        return v["l"]
+        return L_SCALE * v["l"]
 
     two_sided = cfg.algorithm == "LD_MMA"  # MMA takes inequalities only: |d| <= tol as two of them
+    tol = 0.5 * cfg.contact_tol
 
-    def eq_contact(result, x, grad):
-        v = prob.eval(x)
-        result[:] = v["contact"]
+    def eq_contact(result, z, grad):
+        v = prob.eval(z * S)
+        result[:] = C_SCALE * v["contact"]
         if grad.size:
-            grad[:] = v["grad_contact"]
+            grad[:] = C_SCALE * v["grad_contact"] * S
 
     n_pen = h.hand_geoms.size
     n_extra = 8 if two_sided else 0
+    act_r = 0.8 * cfg.delta_dist
 
-    def ineq(result, x, grad):
-        v = prob.eval(x)
-        result[0] = cfg.l_min - v["l"]
-        result[1] = v["act_sq"] - (0.8 * cfg.delta_dist) ** 2
-        result[2] = prob.cos_angle - v["act_cos"]
-        result[3:3 + n_pen] = -v["pen"] - cfg.penetration_margin
+    def ineq(result, z, grad):
+        v = prob.eval(z * S)
+        result[0] = L_SCALE * (cfg.l_min - v["l"])
+        result[1] = C_SCALE * (v["act_sq"] - act_r**2) / (2 * act_r)  # ~ metres near the boundary
+        result[2] = C_SCALE * ALIGN_SCALE * (prob.cos_angle - v["act_cos"])
+        result[3:3 + n_pen] = C_SCALE * (-v["pen"] - cfg.penetration_margin)
         if two_sided:
-            tol = 0.5 * cfg.contact_tol
-            result[3 + n_pen:] = np.concatenate([v["contact"] - tol, -v["contact"] - tol])
+            result[3 + n_pen:] = C_SCALE * np.concatenate([v["contact"] - tol, -v["contact"] - tol])
         if grad.size:
-            grad[0] = -v["grad_l"]
-            grad[1] = v["grad_act_sq"]
-            grad[2] = -v["grad_act_cos"]
-            grad[3:3 + n_pen] = -v["grad_pen"]
+            grad[0] = -L_SCALE * v["grad_l"] * S
+            grad[1] = C_SCALE * v["grad_act_sq"] / (2 * act_r) * S
+            grad[2] = -C_SCALE * ALIGN_SCALE * v["grad_act_cos"] * S
+            grad[3:3 + n_pen] = -C_SCALE * v["grad_pen"] * S
             if two_sided:
-                grad[3 + n_pen:] = np.vstack([v["grad_contact"], -v["grad_contact"]])
+                grad[3 + n_pen:] = C_SCALE * np.vstack([v["grad_contact"], -v["grad_contact"]]) * S
 
     opt.set_max_objective(objective)
     if not two_sided:
-        opt.add_equality_mconstraint(eq_contact, np.full(4, 0.5 * cfg.contact_tol))
-    opt.add_inequality_mconstraint(ineq, np.full(3 + n_pen + n_extra, 1e-5))
+        opt.add_equality_mconstraint(eq_contact, np.full(4, C_SCALE * tol))
+    opt.add_inequality_mconstraint(ineq, np.full(3 + n_pen + n_extra, 1e-4))
     opt.set_maxeval(cfg.max_evals)
-    opt.set_xtol_abs(1e-5)
+    opt.set_xtol_abs(1e-4)
     try:
-        opt.optimize(np.clip(x_start, lo, hi))
+        opt.optimize(np.clip(x_start, lo, hi) / S)
         prob.status = f"nlopt {opt.last_optimize_result()}"
     except (nlopt.ForcedStop, nlopt.RoundoffLimited, nlopt.exception, RuntimeError, ValueError) as exc:
         prob.status = type(exc).__name__  # the best feasible point seen so far is kept
     return best["x"]
+
+
+X_SCALE = np.array([0.01] * 3 + [0.1] * 3 + [0.1] * 16)
+"""Decision-variable scale for nlopt: 1 cm of hand translation, 0.1 rad of rotation or joint angle."""
+C_SCALE = 100.0
+"""Geometric constraints in cm for nlopt."""
+L_SCALE = 10.0
+"""The objective and the l* >= l_min constraint in units of 0.1 l*."""
 
 
 def _finish(h: HandObject, prob: _Problem, x: np.ndarray, feasible: bool, seconds: float, attempts: int,
@@ -390,7 +409,7 @@ def synthesize(object_id: str, p_act=None, d_act=None, *, num: int = 1, seed: in
         t0 = time.perf_counter()
         fallback = None
         for attempt in range(1, cfg.max_attempts + 1):
-            s = sample_initial(h, p_act, d_act, rng, finger=finger)
+            s = sample_initial(h, p_act, d_act, rng, finger=finger, candidates=cfg.ik_candidates)
             prob = _Problem(h, s, p_act, d_act, cfg)
             x = _optimize(prob, cfg)
             feasible = prob.feasible(prob.eval(x))

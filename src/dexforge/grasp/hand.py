@@ -245,8 +245,10 @@ class HandObject:
             return np.array([0.0, 0, 1])
         return v / nv if dist >= 0 else -v / nv
 
-    def contacts(self, rot_jr: np.ndarray) -> Contacts:
-        """Pad state and derivatives at the current ``data`` state (after :meth:`set_qpos`)."""
+    def contacts(self, rot_jr: np.ndarray, *, hessian: bool = True) -> Contacts:
+        """Pad state and derivatives at the current ``data`` state (after :meth:`set_qpos`).
+
+        ``hessian=False`` treats the surface as locally flat (normal derivative 0): cheaper, for the settle."""
         d, m = self.data, self.model
         centre = d.geom_xpos[self.probe_geom].copy()  # [4, 3]
         out = Contacts(centre=centre, dist=np.zeros(4), point=np.zeros((4, 3)), normal=np.zeros((4, 3)),
@@ -258,9 +260,9 @@ class HandObject:
             sd, pt, g = self.nearest(probe)
             n = self._normal_at(centre[k], pt, sd - PROBE_RADIUS)
             # Hessian of the distance field: central differences of the normal on the nearest geom.
-            H = np.empty((3, 3))
+            H = np.zeros((3, 3))
             gx = d.geom_xpos[probe]
-            for a in range(3):
+            for a in range(3 if hessian else 0):
                 gx[a] += HESSIAN_STEP
                 dd = mujoco.mj_geomDistance(m, d, probe, g, 0.5, ft)
                 n_plus = self._normal_at(gx, ft[3:], dd)
