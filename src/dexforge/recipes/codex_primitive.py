@@ -195,6 +195,17 @@ class GraspMoveActuate:
         sim.set_joint_targets(targets)
         self.ctrl.reset(np.arange(sim.num_envs))
 
+    def place_tool(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        """Put the tool of every world at (pos [N, 3], quat [N, 4]) at rest (after ``sim.reset``)."""
+        sim = self.sim
+        adr = self.built.object(self.tool).free_qpos_adr
+        state = sim.get_state()
+        state[:, self._q_off + adr : self._q_off + adr + 3] = pos
+        state[:, self._q_off + adr + 3 : self._q_off + adr + 7] = quat
+        targets = sim.robot_qpos_target.copy()
+        sim.set_state(state)
+        sim.set_joint_targets(targets)
+
     def _track(self, pos, quat, hand) -> None:
         sim = self.sim
         ids = np.arange(sim.num_envs)
