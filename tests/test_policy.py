@@ -33,7 +33,7 @@ def test_chain_eval_and_minari_dataset(task_dir, tmp_path, monkeypatch):
     from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
 
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
-    r = TaskRunner(task_dir, TrainOptions(num_envs=4, pool_episodes=4, progress=False))
+    r = TaskRunner(task_dir, TrainOptions(num_envs=4, pool_episodes=4, progress=False, trial_run=False))
     m = r.train()
     assert m["stages"][0]["method"] == "motion_planning" and m["stages"][0]["pool_success_rate"] == 1.0
     assert (r.stage_dir(0) / "evaluate.py").is_file() and (r.stage_dir(0) / "end_states.npy").is_file()

@@ -50,7 +50,7 @@ def test_apple_chain_carries_the_apple_into_the_bowl(apple_task):
     from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
 
     torch.set_num_threads(1)
-    r = TaskRunner(apple_task, TrainOptions(timesteps=64, num_envs=2, pool_episodes=2, progress=False))
+    r = TaskRunner(apple_task, TrainOptions(timesteps=64, num_envs=2, pool_episodes=2, progress=False, trial_run=False))
     m = r.train()
     assert [s["pool_successes"] for s in m["stages"]] == [2, 2, 2, 2], m["stages"]
     sim = r.sim

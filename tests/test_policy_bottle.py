@@ -44,7 +44,7 @@ def test_bottle_chain_succeeds_from_primitive_priors(bottle_task):
     from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
 
     torch.set_num_threads(1)
-    r = TaskRunner(bottle_task, TrainOptions(timesteps=64, num_envs=2, pool_episodes=2, progress=False))
+    r = TaskRunner(bottle_task, TrainOptions(timesteps=64, num_envs=2, pool_episodes=2, progress=False, trial_run=False))
     m = r.train()
     assert [s["pool_successes"] for s in m["stages"]] == [2, 2, 2], m["stages"]
     # the lifted bottle ends well above the table, held by the fingers
@@ -61,7 +61,7 @@ def test_free_object_grasp_prior_closes_the_thumb_first(bottle_task):
     from dexforge.control import primitives as P
     from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
 
-    r = TaskRunner(bottle_task, TrainOptions(num_envs=1, progress=False))
+    r = TaskRunner(bottle_task, TrainOptions(num_envs=1, progress=False, trial_run=False))
     g = r.primitive_for(1)
     assert isinstance(g, P.Grasp) and g.cfg.thumb_lead > 0 and "LFJ4" in g.cfg.still_joints
     r.sim.set_control_mode("hand", action_type="delta")
@@ -88,13 +88,13 @@ def test_freeze_dofs_approach_prior_reaches_the_grasp_pose(bottle_task):
     on the table, 0/8)."""
     import torch
 
+    from dexforge.actions.approach import PlannedApproach
     from dexforge.learn.eval import rollout_stage
     from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
-    from dexforge.actions.approach import PlannedApproach
     from dexforge.rewards.codegen import load_stage_functions
 
     torch.set_num_threads(1)
-    r = TaskRunner(bottle_task, TrainOptions(mode="freeze_dofs", num_envs=2, progress=False))
+    r = TaskRunner(bottle_task, TrainOptions(mode="freeze_dofs", num_envs=2, progress=False, trial_run=False))
     assert r.stages[0].method == "RL" and r.stages[0].control_mode == "arm"
     pool = r._reset_pool(2)
     env = r.stage_env(0, pool, load_stage_functions(r.generate_code(0, None)))

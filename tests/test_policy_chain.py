@@ -47,7 +47,7 @@ def test_cabinet_chain_succeeds_from_primitive_priors(cabinet_task):
     from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
 
     torch.set_num_threads(1)
-    r = TaskRunner(cabinet_task, TrainOptions(timesteps=64, num_envs=2, pool_episodes=2, progress=False))
+    r = TaskRunner(cabinet_task, TrainOptions(timesteps=64, num_envs=2, pool_episodes=2, progress=False, trial_run=False))
     assert r.sim.control.action_type == "delta"
     m = r.train()
     assert [s["pool_successes"] for s in m["stages"]] == [2, 2, 2], m["stages"]
@@ -63,7 +63,7 @@ def test_no_subgoal_prior_is_a_schedule_of_stage_primitives(cabinet_task):
     from dexforge.control import primitives as P
     from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
 
-    r = TaskRunner(cabinet_task, TrainOptions(mode="no_subgoal", num_envs=1, progress=False))
+    r = TaskRunner(cabinet_task, TrainOptions(mode="no_subgoal", num_envs=1, progress=False, trial_run=False))
     prior = r.primitive_for(0)
     assert isinstance(prior, P.Sequence)
     names = [type(p).__name__ for p in prior.parts]
@@ -87,7 +87,7 @@ def test_randomized_worlds_reuse_one_plan_and_zero_residual_is_the_prior(tmp_pat
 
     torch.set_num_threads(1)
     task = _cabinet(tmp_path, {"object_pos": 0.015, "object_yaw": 0.15, "robot_qpos": 0.01})
-    r = TaskRunner(task, TrainOptions(timesteps=64, num_envs=3, pool_episodes=3, progress=False))
+    r = TaskRunner(task, TrainOptions(timesteps=64, num_envs=3, pool_episodes=3, progress=False, trial_run=False))
     pool = r._reset_pool(3)
     assert len({np.round(row, 4).tobytes() for row in pool}) == 3  # distinct worlds
     m = r.train()

@@ -37,15 +37,15 @@ def test_templates_pass_validation_on_real_states(sim, action):
 
     view = EnvView(sim)
     p = StagePrompt(f"00_{action}", f"{action} it", "task", "both", "scene: {}", facts=_facts(action))
-    code = generate_stage_code(get_client("heuristic"), p, sim, view, max_rounds=1)
+    code = generate_stage_code(get_client("heuristic"), p, sim, view, max_rounds=1, trial=False)
     assert all(a[-1]["accepted"] for a in code.attempts.values())
     assert code.weights and all(isinstance(v, float) for v in code.weights.values())
     assert set(code.attempts["reward"][-1]["summary"]["terms"]) <= set(code.weights)
 
 
 def test_whole_task_reward_sums_sub_actions(sim):
-    from dexforge.rewards.codegen import extract_weights
     from dexforge.actions.codegen import render_reward
+    from dexforge.rewards.codegen import extract_weights
 
     whole = StageFacts(action="place", object="apple", dest="bowl",
                        actions=[_facts("grasp").to_dict(), _facts("lift").to_dict(), _facts("place").to_dict()])
@@ -58,8 +58,8 @@ BAD = "```python\ndef compute_dense_reward(env, action):\n    d = env.palm_pos[:
 
 def test_bad_reward_rejected_then_repaired_from_cassette(sim, tmp_path):
     """Record a session whose first reward answer has a wrong term shape, replay it, check the repair."""
-    from dexforge.fm import RESPONDERS, get_client
     from dexforge.actions import responders
+    from dexforge.fm import RESPONDERS, get_client
 
     cassette = tmp_path / "cassette.jsonl"
     good = responders.answer_reward
@@ -72,11 +72,11 @@ def test_bad_reward_rejected_then_repaired_from_cassette(sim, tmp_path):
     RESPONDERS.register("reward_code", scripted, overwrite=True)
     try:
         p = StagePrompt("00_grasp", "grasp the apple", "pick up the apple", "hand", "scene: {}", facts=_facts("grasp"))
-        rec = generate_stage_code(get_client("heuristic", record=cassette), p, sim, EnvView(sim), max_rounds=3)
+        rec = generate_stage_code(get_client("heuristic", record=cassette), p, sim, EnvView(sim), max_rounds=3, trial=False)
     finally:
         RESPONDERS.register("reward_code", good, overwrite=True)
     assert seen[0] is None and "terms['x']" in seen[1] and "shape [4]" in seen[1] and "d[:2]" in seen[1]
-    replayed = generate_stage_code(get_client(f"replay:{cassette}"), p, sim, EnvView(sim), max_rounds=3)
+    replayed = generate_stage_code(get_client(f"replay:{cassette}"), p, sim, EnvView(sim), max_rounds=3, trial=False)
     log = replayed.attempts["reward"]
     assert [a["accepted"] for a in log] == [False, True]
     assert "must have shape [4]" in log[0]["reason"]
@@ -85,7 +85,7 @@ def test_bad_reward_rejected_then_repaired_from_cassette(sim, tmp_path):
     from dexforge.rewards import CodegenError
 
     with pytest.raises(CodegenError, match="no acceptable reward code after 1 round"):
-        generate_stage_code(get_client(f"replay:{cassette}"), p, sim, EnvView(sim), max_rounds=1)
+        generate_stage_code(get_client(f"replay:{cassette}"), p, sim, EnvView(sim), max_rounds=1, trial=False)
 
 
 def test_exclusivity_and_nan_are_rejected(sim):
@@ -126,8 +126,8 @@ def test_streak_counts_consecutive_steps_and_restarts_on_new_episode():
 def test_grasp_success_needs_thumb_fingers_and_a_held_object_for_the_stated_time():
     import torch
 
-    from dexforge.rewards.stage_info import StageFacts
     from dexforge.actions.codegen import render_success
+    from dexforge.rewards.stage_info import StageFacts
 
     src = render_success(StageFacts(action="grasp", object="apple", min_contacts=3, hold_s=0.5))
     ns: dict = {}

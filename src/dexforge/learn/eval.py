@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from dexforge.learn.ppo import StageEnv
+from dexforge.learn.stage_env import StageEnv
 
 
 @dataclass
@@ -144,8 +144,8 @@ def _segments(target) -> list:
     target dict (planned as in :func:`~dexforge.control.motion_planning.plan_stage`)."""
     if isinstance(target, list):
         return target
-    from dexforge.control.targets import resolve_target_pose
     from dexforge.control.segments import PlanSegment
+    from dexforge.control.targets import resolve_target_pose
 
     return [PlanSegment(lambda sim, w: resolve_target_pose(sim.scene, sim.world_data(w), target),
                         list(target.get("ignore_objects", ())), "goal")]
@@ -156,7 +156,7 @@ def _start_targets(stage: StageEnv, rows: np.ndarray) -> np.ndarray | None:
     closing targets), which :meth:`StageEnv.reset_worlds` replaced by the measured angles of frozen joints."""
     if stage.start_states is None:
         return None
-    from dexforge.learn.ppo import refreeze
+    from dexforge.learn.stage_env import refreeze
 
     sim = stage.sim
     ids = np.arange(stage.num_envs)

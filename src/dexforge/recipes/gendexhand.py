@@ -35,7 +35,8 @@ import numpy as np
 from dexforge.actions.facts import describe_stage
 from dexforge.actions.stage import check_prior, consistent_mode
 from dexforge.errors import ConfigError, DexforgeError
-from dexforge.learn.ppo import PPOConfig, StageEnv
+from dexforge.learn.ppo import PPOConfig
+from dexforge.learn.stage_env import StageEnv
 from dexforge.rewards.codegen import StageCode, StagePrompt, generate_stage_code, load_stage_functions
 from dexforge.rewards.stage_info import StageFacts
 from dexforge.utils.io import atomic_write_json, atomic_write_text
@@ -101,6 +102,9 @@ class TrainOptions:
     ee_control: bool = False
     """Without a prior: RL stages that move the arm act in palm-space deltas (``ee_delta``, IK per step)
     instead of joint deltas; hand-only stages always use joint deltas."""
+    trial_run: bool = True
+    """Every generated function first runs once in the sandbox's separate, resource-limited process on a real
+    state before it runs in-process (``docs/sandbox.md``); costs a few seconds per function (torch import)."""
     stage_steps: int = STAGE_STEPS
     """Control steps of one stage episode (``no_subgoal``: twice this for the whole task); small values are for
     smoke tests."""
@@ -323,7 +327,8 @@ class TaskRunner:
 
         boot = StageCode(render_reward(rs.facts), render_success(rs.facts), render_obs(rs.facts))
         env = self.stage_env(k, pool, fns=load_stage_functions(boot))  # real start states for validation
-        code = generate_stage_code(self.client, prompt, self.sim, env.view, max_rounds=self.opts.max_rounds)
+        code = generate_stage_code(self.client, prompt, self.sim, env.view, max_rounds=self.opts.max_rounds,
+                                   trial=self.opts.trial_run)
         sdir.mkdir(parents=True, exist_ok=True)
         atomic_write_json(sdir / "code.json", code.to_dict())
         for name, src in (("reward.py", code.reward), ("evaluate.py", code.success), ("obs_extra.py", code.obs)):

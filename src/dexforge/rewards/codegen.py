@@ -25,6 +25,10 @@ from dexforge.rewards.stage_info import StageFacts
 KIND_PROMPT = {"reward": "reward_code", "success": "success_code", "obs": "obs_code"}
 MAX_CALL_S = 0.25
 """Largest wall time (s) one call of a generated function may take on the validation batch."""
+TRIAL_TIMEOUT_S = 20.0
+"""Wall limit (s) of the separate-process trial run of one generated function (after its start-up)."""
+TRIAL_MEM_MB = 1024
+"""Address space (MB) the trial-run child may map beyond the interpreter and numpy/torch."""
 
 
 class CodegenError(DexforgeError):
@@ -104,7 +108,7 @@ def record_states(sim, view: EnvView, *, steps: int = 6, seed: int = 0) -> list[
     saved = sim.get_state()
     snaps = [StateSnapshot.capture(sim)]
     rng = np.random.default_rng(seed)
-    from dexforge.learn.ppo import safe_step
+    from dexforge.sim.safe_step import safe_step
 
     for _ in range(steps):
         safe_step(sim, rng.uniform(-1, 1, size=(sim.num_envs, sim.action_dim)))
@@ -148,14 +152,46 @@ def run_checked(kind: str, fn: Callable, view: EnvView, snapshots: Sequence[Stat
     return summary
 
 
+def trial_inputs(kind: str, snap: StateSnapshot, target_pos, target_quat, action_dim: int, seed: int = 0):
+    """Arguments of a generated function built inside the trial-run child: an :class:`EnvView` over the real
+    batched snapshot ``snap`` (with the stage's target pose) and, for rewards, an action [N, A]."""
+    view = EnvView(snap, target_pos=target_pos, target_quat=target_quat)
+    if kind != "reward":
+        return (view,)
+    import torch
+
+    n = int(snap.meta["num_envs"])
+    return view, torch.from_numpy(np.random.default_rng(seed).uniform(-1, 1, (n, action_dim)))
+
+
+def trial_check(kind: str, code: str, snap: StateSnapshot, view: EnvView, action_dim: int) -> None:
+    """Run ``code`` once in the sandbox's resource-limited child process on the real state ``snap`` and
+    apply the contract check there (``docs/sandbox.md``: trial run first); raises ``SandboxRejection``."""
+    import functools
+
+    from dexforge.sandbox import checks, trial_run
+    from dexforge.sandbox.programs import get_kind
+
+    k = get_kind(kind)
+    tp = None if not view.has_target else np.asarray(view._target_pos, dtype=float).copy()
+    tq = None if not view.has_target else np.asarray(view._target_quat, dtype=float).copy()
+    chk = {"reward": checks.check_reward, "success": checks.check_success, "obs": checks.check_obs}[kind]
+    trial_run(code, k.fn_name, functools.partial(trial_inputs, kind, snap, tp, tq, action_dim),
+              timeout_s=TRIAL_TIMEOUT_S, mem_mb=TRIAL_MEM_MB, check=chk, allowed_modules=k.allowed)
+
+
 def validator(kind: str, view: EnvView, snapshots: Sequence[StateSnapshot], action_dim: int,
-              log: list[dict[str, Any]]) -> Callable[[str], None]:
-    """A ``validate(code)`` for :func:`dexforge.fm.ask_code` that records each verdict in ``log``."""
+              log: list[dict[str, Any]], *, trial: bool = True) -> Callable[[str], None]:
+    """A ``validate(code)`` for :func:`dexforge.fm.ask_code` that records each verdict in ``log``: static
+    checks, then (``trial``) one run in the sandbox's separate, resource-limited process on the first real
+    snapshot, then the in-process run on every snapshot."""
     from dexforge.sandbox import SandboxRejection, compile_program
 
     def validate(code: str) -> None:
         try:
             fn = compile_program(code, kind)
+            if trial:
+                trial_check(kind, code, snapshots[0], view, action_dim)
             summary = run_checked(kind, fn, view, snapshots, action_dim)
         except SandboxRejection as exc:
             log.append({"accepted": False, "stage": exc.stage, "reason": exc.reason, "code": code})
@@ -181,8 +217,11 @@ def prompt_variables(kind: str, p: StagePrompt) -> dict[str, str]:
 
 
 def generate_stage_code(client, prompt: StagePrompt, sim, view: EnvView, *, max_rounds: int = 3,
-                        snapshots: Sequence[StateSnapshot] | None = None) -> StageCode:
+                        snapshots: Sequence[StateSnapshot] | None = None, trial: bool = True) -> StageCode:
     """Ask, validate on real states of ``sim`` (the stage's start states) and return the accepted code.
+
+    ``trial``: every answer first runs once in the sandbox's separate process (:func:`trial_check`) before
+    any in-process call (a few seconds per answer: the child imports torch).
 
     Raises :class:`CodegenError` naming the kind and the last rejection reason when a kind exhausts its
     ``max_rounds`` answers.
@@ -198,7 +237,7 @@ def generate_stage_code(client, prompt: StagePrompt, sim, view: EnvView, *, max_
         attempts[kind] = log
         try:
             out[kind] = ask_code(client, pid, prompt_variables(kind, prompt),
-                                 validate=validator(kind, view, snaps, sim.action_dim, log),
+                                 validate=validator(kind, view, snaps, sim.action_dim, log, trial=trial),
                                  max_attempts=max_rounds, context=context)
         except FMParseError as exc:
             raise CodegenError(
