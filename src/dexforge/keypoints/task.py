@@ -1,7 +1,7 @@
 """IKER's RL task on the batched simulator: move one object's keypoints onto their targets (a ``VecTask``).
 
 * Action: Δp (±2 cm) and Δr (±0.1 rad, axis-angle) of the end effector per control step, in [-1, 1],
-  turned into arm joint targets by :class:`~dexforge.control.ik.BatchedDeltaPoseIK` (all worlds at once).
+  integrated into a commanded EE pose (kept within 6 cm of the EE) and turned into arm joint targets by :class:`~dexforge.control.ik.BatchedDeltaPoseIK` (all worlds at once).
   The gripper stays closed.
 * Grasp mode: a heuristic grasp. At reset the object is put in the closed gripper at a randomized grasp
   offset (±``grasp_noise`` in x/y, ±``grasp_yaw`` in yaw about the gripper axis) and carried rigidly (its
@@ -63,6 +63,24 @@ def _randomization(cfg: TaskConfig):
                                mass={"low": 0.8, "high": 1.2}, com=0.005, robot_qpos=0.02)
 
 
+def _built(scene, carried: str | None):
+    """The built scene; with ``carried``, contacts between that object and the robot are excluded (the
+    heuristic grasp holds it rigidly, so finger-object contacts would only fight the attachment)."""
+    import dataclasses
+
+    from dexforge.scene.builder import build_scene
+
+    built = build_scene(scene)
+    if carried is None:
+        return built
+    m = built.model
+    robot = [m.body(int(b)).name for b in built.robot.body_ids]
+    for ob in built.objects[carried].body_ids:
+        for rb in robot:
+            built.spec.add_exclude(bodyname1=rb, bodyname2=m.body(int(ob)).name)
+    return dataclasses.replace(built, model=built.spec.compile())
+
+
 class KeypointTask:
     """N worlds of one IKER stage; implements :class:`dexforge.learn.vec_task.VecTask`."""
 
@@ -77,7 +95,8 @@ class KeypointTask:
         self.cfg = cfg = cfg or TaskConfig()
         scene = scene.model_copy(deep=True)
         scene.randomization = _randomization(cfg)
-        self.sim = sim = BatchSim.from_scene(scene, cfg.num_envs, seed=seed)
+        built = _built(scene, obj if grasp else None)
+        self.sim = sim = BatchSim.from_scene(built, cfg.num_envs, seed=seed)
         self.num_envs, self.max_episode_length, self.num_actions = cfg.num_envs, cfg.episode_steps, 6
         self.obj, self.grasp, self.auto_reset = obj, bool(grasp), auto_reset
         self.local = kps.local[kps.index(ids)]  # [k, 3] mover keypoints, body frame
@@ -103,6 +122,7 @@ class KeypointTask:
         self.attached = np.zeros(self.num_envs, dtype=bool)
         self._streak = np.zeros(self.num_envs, dtype=np.int64)
         self._prev_centre = np.zeros((self.num_envs, 3))
+        self._cmd = sim.ee_pose.copy()  # [N, 7] commanded EE pose
         self.num_obs = int(self._obs().shape[1])
 
     # ------------------------------------------------------------------------------------------ state
@@ -198,6 +218,7 @@ class KeypointTask:
             self.attached[ids] = False
         self._streak[ids] = 0
         self._prev_centre[ids] = self.centre()[ids]
+        self._cmd[ids] = sim.ee_pose[ids]
 
     def _vertical_half(self, pose: np.ndarray) -> np.ndarray:
         """Half height of the object along world z at ``pose`` [n, 7] (from its keypoints). [n]"""
@@ -214,7 +235,16 @@ class KeypointTask:
         a = np.clip(np.asarray(actions.detach().cpu().numpy() if torch.is_tensor(actions) else actions, float), -1, 1)
         st = sim.get_state()
         qpos = st[:, self._qpos0 : self._qpos0 + sim.model.nq]
-        sol = self.ik.solve_delta(qpos, sim.ee_pose, a[:, :3] * self.ik.pos_scale, a[:, 3:6] * self.ik.rot_scale)
+        ee = sim.ee_pose
+        # the commanded EE pose integrates the deltas (a mocap-style target), held within ``lead`` of the EE
+        lead = 3 * self.ik.pos_scale
+        self._cmd[:, :3] = np.clip(self._cmd[:, :3] + a[:, :3] * self.ik.pos_scale, ee[:, :3] - lead, ee[:, :3] + lead)
+        rot = a[:, 3:6] * self.ik.rot_scale
+        ang = np.linalg.norm(rot, axis=1)
+        axis = rot / np.maximum(ang, 1e-12)[:, None]
+        dq = np.concatenate([np.cos(ang / 2)[:, None], np.sin(ang / 2)[:, None] * axis], 1)
+        self._cmd[:, 3:] = quat_mul(dq, self._cmd[:, 3:])
+        sol = self.ik.solve(qpos, self._cmd[:, :3], self._cmd[:, 3:])
         t = sim.targets.copy()
         t[:, self.arm] = sol
         if len(self.grip):
