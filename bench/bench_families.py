@@ -58,7 +58,7 @@ def _names_object(run_dir: Path, word: str) -> bool | None:
 def run_one(family: str, robot: str, out: Path, timeout: float, run_args: list[str]) -> dict:
     instruction, word = FAMILIES[family]
     run_dir = out / f"{family}__{robot}"
-    cmd = ["nice", "-n", "5", sys.executable, "-m", "dexforge", "run", instruction, "--robot", robot,
+    cmd = ["nice", "-n", "5", sys.executable, "-m", "dexforge.cli", "run", instruction, "--robot", robot,
            "--out", str(run_dir), "--json", *run_args]
     row = {"family": family, "robot": robot, "instruction": instruction, "load_before": _load()}
     t0 = time.perf_counter()
