@@ -65,5 +65,41 @@ def sim(
             typer.echo(str(a))
 
 
+@bench_app.command("ppo")
+def ppo(
+    json_out: bool = typer.Option(False, "--json", help="Print {machine, rows} as JSON on stdout."),
+    quick: bool = typer.Option(False, "--quick", help="Throughput rows, reach and push (lift only in the full bench)."),
+    num_envs: str = typer.Option("64,256", help="Comma-separated world counts of the throughput rows."),
+    tasks: str = typer.Option("", help="Comma-separated from-scratch tasks (default: reach,push[,lift]); 'none' skips."),
+    sb3: bool = typer.Option(True, help="Also measure SB3's PPO on the same tasks and budgets."),
+    sim_threads: int = typer.Option(2, help="Simulation threads."),
+    work: str = typer.Option("", help="Keep run artifacts (checkpoints, TensorBoard) in this directory."),
+):
+    """PPO env steps/s (rollout + update) beside the simulator's rate; success from scratch vs SB3."""
+    from dexforge.errors import ConfigError
+    from dexforge.learn.bench import PPOBenchConfig, run
+    from dexforge.learn.scratch import load_tasks
+
+    try:
+        ns = tuple(int(x) for x in num_envs.split(",") if x.strip())
+    except ValueError:
+        raise ConfigError("must be comma-separated integers, e.g. 64,256", "--num-envs") from None
+    names = tuple(t.strip() for t in tasks.split(",") if t.strip())
+    if names == ("none",):
+        names = ()
+    bad = [t for t in names if t not in load_tasks()]
+    if bad:
+        raise ConfigError(f"unknown task(s) {', '.join(bad)} (tasks: {', '.join(load_tasks())})", "--tasks")
+    cfg = PPOBenchConfig(quick=quick, num_envs=ns, tasks=names if tasks.strip() else None, sb3=sb3,
+                         sim_threads=sim_threads, work=work or None)
+    out = run(cfg, log=lambda row: typer.echo(str({k: v for k, v in row.items() if k != "curve"}), err=True))
+    if json_out:
+        echo_json(out)
+    else:
+        typer.echo(out["machine"])
+        for row in out["rows"]:
+            typer.echo(str({k: v for k, v in row.items() if k != "curve"}))
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(bench_app, name="bench")

@@ -11,8 +11,10 @@ in one batched solve.
 A task subclass builds the scene (:meth:`scene_objects`, :meth:`randomization`) and gives, on torch tensors
 ``[N, ...]``: the reward terms (:meth:`terms`, weighted by ``cfg.weights``), the success test (:meth:`success`),
 its observation entries (:meth:`observe_task`) and the goals it samples at reset (:meth:`reset_task`). The
-base does the IK, auto-reset, time-outs and the success bonus (per remaining step, the sum of the positive
-weights: ending in success never pays less than lingering).
+base does the IK, auto-reset, time-outs and a one-time ``success_bonus``. Success ends the episode, so the
+shaping terms are distances with negative weights (every step before success costs; ending early pays):
+measured on reach, positive shaping plus a remaining-steps bonus reached 0.36-0.44 success at 80k env steps,
+distance penalties 1.00 at 60k (deterministic policy, 64 fresh worlds).
 """
 
 from __future__ import annotations
@@ -56,7 +58,9 @@ class DeltaPoseConfig:
     ik_iterations: int = 2
     """DLS iterations per control step (targets move at most ``pos_scale`` per step)."""
     weights: dict[str, float] = field(default_factory=dict)
-    """Reward term name -> weight (penalties: positive term, negative weight)."""
+    """Reward term name -> weight, over the task's defaults (penalties: positive term, negative weight)."""
+    success_bonus: float = 1.0
+    """Reward paid once on the step the task succeeds (the episode then ends)."""
     seed: int = 0
     """Seed of the sim's per-world generators and of the task's goal sampling."""
     nthread: int | None = None
@@ -101,7 +105,6 @@ class DeltaPoseTask:
         self._qfull = np.tile(sim.model.qpos0, (self.num_envs, 1))  # [N, nq] IK input (arm entries filled)
         w = {**self.default_weights(), **cfg.weights}
         self.weights = {k: float(v) for k, v in w.items()}
-        self.success_bonus = float(sum(v for v in self.weights.values() if v > 0))
         self.reset_task(torch.arange(self.num_envs))
         self.num_obs = int(self._observe().shape[1])
 
@@ -197,7 +200,7 @@ class DeltaPoseTask:
         rew = sum((w * terms.get(k, zero).double() for k, w in self.weights.items()), zero)
         success = self.success()
         self.steps += 1
-        rew = rew + success.double() * self.success_bonus * (self.max_episode_length - self.steps + 1).double()
+        rew = rew + success.double() * self.cfg.success_bonus
         time_outs = (self.steps >= self.max_episode_length) & ~success
         dones = success | time_outs
         if bool(dones.any()):

@@ -18,6 +18,8 @@ START_NOISE = 0.03
 GOAL_OFFSET_LO = (0.06, -0.12)
 """Goal offset box from the nominal start (m): ahead of the cube (away from the robot) and to either side."""
 GOAL_OFFSET_HI = (0.16, 0.12)
+PUSH_HEIGHT = 0.045
+"""EE site height above the cube centre when pushing (m): the fingertips sit 0.043 m below the EE site."""
 SUCCESS_DIST = 0.03
 """Cube-to-goal xy distance counted as placed (m)."""
 
@@ -33,7 +35,7 @@ class PushTask(DeltaPoseTask):
         return {"object_pos": START_NOISE}
 
     def default_weights(self) -> dict[str, float]:
-        return {"reach": 0.5, "push": 2.0, "action": -0.01}
+        return {"reach": -0.5, "push": -2.0, "action": -0.01}
 
     def reset_task(self, ids: torch.Tensor) -> None:
         if not hasattr(self, "goal"):
@@ -55,10 +57,9 @@ class PushTask(DeltaPoseTask):
         # the pushing point: behind the cube on the goal's far side
         d = self.goal - c[:, :2]
         u = d / torch.linalg.norm(d, dim=-1, keepdim=True).clamp_min(1e-6)  # [N, 2]
-        behind = torch.cat([c[:, :2] - (CUBE_HALF + 0.02) * u, c[:, 2:]], -1)  # [N, 3]
-        reach = 1.0 - torch.tanh(10.0 * torch.linalg.norm(self.ee_pos - behind, dim=-1))
-        return {"reach": reach, "push": 1.0 - torch.tanh(10.0 * self.cube_goal_dist()),
-                "action": (action**2).sum(-1)}
+        behind = torch.cat([c[:, :2] - (CUBE_HALF + 0.02) * u, c[:, 2:] + PUSH_HEIGHT], -1)  # [N, 3]
+        reach = torch.tanh(5.0 * torch.linalg.norm(self.ee_pos - behind, dim=-1))
+        return {"reach": reach, "push": torch.tanh(5.0 * self.cube_goal_dist()), "action": (action**2).sum(-1)}
 
     def success(self) -> torch.Tensor:
         return self.cube_goal_dist() < SUCCESS_DIST
@@ -71,12 +72,12 @@ class PushTask(DeltaPoseTask):
 
 def default_config() -> DeltaPoseConfig:
     return DeltaPoseConfig(episode_steps=60, gripper=False, gripper_hold=-1.0,
-                           workspace_lo=(-0.25, -0.3, 0.045), workspace_hi=(0.3, 0.3, 0.3))
+                           workspace_lo=(-0.25, -0.3, 0.05), workspace_hi=(0.3, 0.3, 0.3))
 
 
 def ppo_config() -> PPOConfig:
-    return PPOConfig(learning_rate=1e-3, gamma=0.98, n_steps=24, batch_size=768, n_epochs=4, net_arch=[128, 128],
-                     ent_coef=0.0, log_std_init=-0.5)
+    return PPOConfig(learning_rate=1e-3, gamma=0.98, n_steps=16, batch_size=256, n_epochs=5, net_arch=[128, 128],
+                     activation="elu", ent_coef=0.0, log_std_init=-0.7, max_grad_norm=1.0)
 
 
 SCRATCH_TASKS.register("push", ScratchTask(PushTask, default_config, ppo_config, budget=400_000,

@@ -20,7 +20,7 @@ class ReachTask(DeltaPoseTask):
     name = "reach"
 
     def default_weights(self) -> dict[str, float]:
-        return {"reach": 1.0, "action": -0.01}
+        return {"dist": -1.0, "action": -0.01}
 
     def reset_task(self, ids: torch.Tensor) -> None:
         if not hasattr(self, "goal"):
@@ -31,7 +31,7 @@ class ReachTask(DeltaPoseTask):
         return torch.linalg.norm(self.ee_pos - self.goal, dim=-1)  # [N]
 
     def terms(self, action: torch.Tensor) -> dict[str, torch.Tensor]:
-        return {"reach": 1.0 - torch.tanh(10.0 * self.dist()), "action": (action**2).sum(-1)}
+        return {"dist": torch.tanh(5.0 * self.dist()), "action": (action**2).sum(-1)}
 
     def success(self) -> torch.Tensor:
         return self.dist() < SUCCESS_DIST
@@ -47,7 +47,7 @@ def default_config() -> DeltaPoseConfig:
 
 def ppo_config() -> PPOConfig:
     return PPOConfig(learning_rate=1e-3, gamma=0.98, n_steps=16, batch_size=256, n_epochs=5, net_arch=[64, 64],
-                     activation="elu", ent_coef=0.002, log_std_init=-0.7, schedule="adaptive", max_grad_norm=1.0)
+                     activation="elu", ent_coef=0.0, log_std_init=-0.7, max_grad_norm=1.0)
 
 
 SCRATCH_TASKS.register("reach", ScratchTask(ReachTask, default_config, ppo_config, budget=60_000,

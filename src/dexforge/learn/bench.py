@@ -1,0 +1,229 @@
+"""``dexforge bench ppo``: PPO training throughput beside the simulator's own rate, and from-scratch learning.
+
+Throughput rows (``kind: "throughput"``), per stage and N: ``sim_sps`` steps the same :class:`VecTask` (same
+scene, N, control mode, reward and success code, observations) with uniform random actions; ``train_sps`` is
+:func:`dexforge.learn.ppo.train`'s env steps per second over whole iterations (rollout + update, the first
+iteration left out as warm-up); ``ratio = train_sps / sim_sps``; ``sb3_sps`` is SB3's PPO with the same
+hyperparameters on the same task. The sim is measured before and after training and averaged (the machine is
+shared). Stages:
+
+* ``joint_delta``: a GenDexHand approach stage (``franka_leap`` + apple, control mode ``both``, joint-delta
+  actions, palm-to-target reward and success) as :class:`~dexforge.learn.stage_task.StageTask`;
+* ``delta_pose``: the from-scratch ``push`` task (``franka_gripper``, Δ-pose actions through the batched IK).
+
+Learning rows (``kind: "scratch"``), per registered from-scratch task and trainer (``dexforge`` | ``sb3``):
+``env_steps`` trained (the task's budget), ``success_rate`` of the deterministic policy over 64 fresh worlds
+(another seed), ``zero_action_success`` (holding still) on the same worlds, ``seconds`` and the curve.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dexforge.learn.ppo import PPOConfig
+
+QUICK_TASKS = ("reach", "push")
+FULL_TASKS = ("reach", "push", "lift")
+STAGES = ("joint_delta", "delta_pose")
+
+
+@dataclass
+class PPOBenchConfig:
+    """What ``dexforge bench ppo`` measures."""
+
+    quick: bool = False
+    """Reach and push only (lift runs in the full bench)."""
+    num_envs: tuple[int, ...] = (64, 256)
+    """World counts of the throughput rows."""
+    stages: tuple[str, ...] = STAGES
+    """Throughput stages (``joint_delta``, ``delta_pose``)."""
+    tasks: tuple[str, ...] | None = None
+    """From-scratch tasks (None: reach, push; plus lift unless ``quick``)."""
+    iterations: int = 4
+    """PPO iterations per throughput row (the first is warm-up)."""
+    sim_threads: int = 2
+    """Simulation threads."""
+    torch_threads: int = 1
+    """``torch.set_num_threads`` during training (measured: 1 beats 2 when the sim uses both cores)."""
+    sb3: bool = True
+    """Also measure SB3 (throughput and learning, same budget)."""
+    scratch_envs: int = 64
+    """Worlds of the from-scratch training runs."""
+    budgets: dict[str, int] = field(default_factory=dict)
+    """Task -> env-step budget overriding the registry's."""
+    seed: int = 0
+    """Training seed (evaluation worlds use ``seed + 1000``)."""
+    work: str | None = None
+    """Directory for run artifacts (None: a temporary directory)."""
+
+
+def machine() -> str:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load {load:.2f}"
+
+
+def _load() -> float:
+    return round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else float("nan")
+
+
+# ------------------------------------------------------------------------------------------------ stages
+def approach_stage_functions():
+    """The joint-delta stage's reward / success / observation code (an approach stage: palm to target)."""
+    from dexforge.rewards.codegen import StageFunctions
+
+    def reward(env, action):
+        d = torch.linalg.norm(env.palm_pos - env.target_pos, dim=-1)  # [N]
+        terms = {"reach": 1.0 - torch.tanh(10.0 * d), "action": (action**2).sum(-1)}
+        return terms["reach"] - 0.01 * terms["action"], terms
+
+    def success(env):
+        d = torch.linalg.norm(env.palm_pos - env.target_pos, dim=-1)
+        return {"success": d < 0.02, "fail": torch.zeros_like(d, dtype=torch.bool)}
+
+    def obs(env):
+        return {"to_target": env.target_pos - env.palm_pos}
+
+    return StageFunctions(reward, success, obs, {"reach": 1.0, "action": -0.01})
+
+
+def make_stage_task(stage: str, num_envs: int, *, sim_threads: int = 2, seed: int = 0):
+    """The throughput bench's VecTask for ``stage`` at ``num_envs`` worlds."""
+    if stage == "delta_pose":
+        from dexforge.learn.scratch import make_task
+
+        return make_task("push", num_envs=num_envs, nthread=sim_threads, seed=seed)
+    if stage != "joint_delta":
+        from dexforge.errors import ConfigError
+
+        raise ConfigError(f"unknown stage '{stage}' (stages: {', '.join(STAGES)})", "stages")
+    from dexforge.learn.stage_env import StageEnv
+    from dexforge.learn.stage_task import StageTask
+    from dexforge.scene.config import SceneConfig
+    from dexforge.sim import BatchSim
+
+    cfg = SceneConfig(robot={"name": "franka_leap"},
+                      objects=[{"name": "apple", "asset": "everyday/apple", "pos": [0.15, 0.25, 0.0]}])
+    sim = BatchSim.from_scene(cfg, num_envs, nthread=sim_threads, seed=seed)
+    p0, q0 = sim.palm_pos[0], sim.palm_quat[0]
+    tgt = (np.array([p0 + [0.05, 0.0, -0.08]]), np.array([q0]))
+    env = StageEnv(sim, approach_stage_functions(), control_mode="both", episode_steps=50, targets=tgt,
+                   start_states=sim.get_state()[:1], seed=seed, action_type="delta")
+    return StageTask(env)
+
+
+def sim_rate(task, steps: int, seed: int = 0) -> float:
+    """Env steps/s of ``task.step`` with uniform random actions (reward, success, obs and resets included)."""
+    g = torch.Generator().manual_seed(seed)
+    task.reset()
+    n = task.num_envs
+    k = max(4, steps // n)
+    acts = torch.rand((k, n, task.num_actions), generator=g) * 2 - 1  # [k, N, A]
+    t0 = time.perf_counter()
+    with torch.inference_mode():
+        for i in range(k):
+            task.step(acts[i])
+    return k * n / (time.perf_counter() - t0)
+
+
+def throughput_row(stage: str, n: int, cfg: PPOBenchConfig, work: Path, ppo: PPOConfig | None = None) -> dict:
+    from dexforge.learn.ppo import train
+
+    ppo = replace(ppo or PPOConfig(), threads=cfg.torch_threads)
+    task = make_stage_task(stage, n, sim_threads=cfg.sim_threads, seed=cfg.seed)
+    steps = ppo.n_steps * n * cfg.iterations
+    load0 = _load()
+    torch.set_num_threads(cfg.torch_threads)
+    sim_a = sim_rate(task, steps // 2, cfg.seed)
+    res = train(task, ppo, work / f"tp_{stage}_{n}", total_env_steps=steps, seed=cfg.seed, progress=False)
+    hist = res.history[1:] or res.history
+    secs = sum(h["rollout_seconds"] + h["update_seconds"] for h in hist)
+    roll = sum(h["rollout_seconds"] for h in hist)
+    train_sps = len(hist) * ppo.n_steps * n / secs
+    sim_b = sim_rate(task, steps // 2, cfg.seed + 1)
+    sim_sps = 0.5 * (sim_a + sim_b)
+    row: dict[str, Any] = {"kind": "throughput", "stage": stage, "num_envs": n, "train_sps": round(train_sps, 1),
+                           "sim_sps": round(sim_sps, 1), "ratio": round(train_sps / sim_sps, 3),
+                           "update_share": round(1 - roll / secs, 3), "n_steps": ppo.n_steps,
+                           "batch_size": ppo.batch_size, "n_epochs": ppo.n_epochs}
+    if cfg.sb3:
+        from dexforge.learn.sb3_compare import train_sb3
+
+        _, s, done = train_sb3(task, ppo, total_env_steps=steps, seed=cfg.seed)
+        row["sb3_sps"] = round(done / s, 1)
+        row["sb3_ratio"] = round(row["sb3_sps"] / sim_sps, 3)
+    row["load"] = [load0, _load()]
+    return row
+
+
+# ------------------------------------------------------------------------------------------------ scratch
+def scratch_rows(name: str, cfg: PPOBenchConfig, work: Path, log: Callable[[dict], None] | None = None) -> list[dict]:
+    """Train ``name`` from scratch with dexforge's PPO (and SB3) on its budget; evaluate on fresh worlds."""
+    from dexforge.learn.ppo import load_policy, train
+    from dexforge.learn.scratch import SCRATCH_TASKS, load_tasks, make_task
+    from dexforge.learn.vec_eval import evaluate, zero_actions
+
+    load_tasks()
+    entry = SCRATCH_TASKS.get(name)
+    budget = int(cfg.budgets.get(name, entry.budget))
+    ppo = replace(entry.ppo(), threads=cfg.torch_threads)
+    n = cfg.scratch_envs
+    ev = make_task(name, num_envs=64, nthread=cfg.sim_threads, seed=cfg.seed + 1000)
+    base = evaluate(ev, zero_actions(ev)).success_rate
+    rows = []
+    t0, load0 = time.perf_counter(), _load()
+    task = make_task(name, num_envs=n, nthread=cfg.sim_threads, seed=cfg.seed)
+    res = train(task, ppo, work / f"scratch_{name}", total_env_steps=budget, seed=cfg.seed, progress=log is None)
+    r = evaluate(ev, load_policy(work / f"scratch_{name}"))
+    curve = [[int(h["env_steps"]), round(h.get("rollout/success_rate", float("nan")), 3)] for h in res.history]
+    rows.append({"kind": "scratch", "task": name, "trainer": "dexforge", "env_steps": res.env_steps,
+                 "success_rate": round(r.success_rate, 3), "zero_action_success": round(base, 3),
+                 "episodes": r.episodes, "seconds": round(time.perf_counter() - t0, 1),
+                 "load": [load0, _load()], "curve": curve[:: max(1, len(curve) // 40)]})
+    if log:
+        log(rows[-1])
+    if cfg.sb3:
+        from dexforge.learn.sb3_compare import train_sb3
+
+        t0, load0 = time.perf_counter(), _load()
+        task = make_task(name, num_envs=n, nthread=cfg.sim_threads, seed=cfg.seed)
+        torch.set_num_threads(cfg.torch_threads)
+        pol, _, done = train_sb3(task, ppo, total_env_steps=budget, seed=cfg.seed)
+        r = evaluate(ev, pol)
+        rows.append({"kind": "scratch", "task": name, "trainer": "sb3", "env_steps": done,
+                     "success_rate": round(r.success_rate, 3), "zero_action_success": round(base, 3),
+                     "episodes": r.episodes, "seconds": round(time.perf_counter() - t0, 1), "load": [load0, _load()]})
+        if log:
+            log(rows[-1])
+    return rows
+
+
+def run(cfg: PPOBenchConfig | None = None, log: Callable[[dict], None] | None = None) -> dict[str, Any]:
+    """Every throughput row, then every from-scratch task; ``{"machine", "rows"}``."""
+    cfg = cfg or PPOBenchConfig()
+    tasks = cfg.tasks if cfg.tasks is not None else (QUICK_TASKS if cfg.quick else FULL_TASKS)
+    old = torch.get_num_threads()
+    rows: list[dict] = []
+    with tempfile.TemporaryDirectory(prefix="dexforge_bench_ppo_") as tmp:
+        work = Path(cfg.work) if cfg.work else Path(tmp)
+        work.mkdir(parents=True, exist_ok=True)
+        try:
+            for stage in cfg.stages:
+                for n in cfg.num_envs:
+                    rows.append(throughput_row(stage, n, cfg, work))
+                    if log:
+                        log(rows[-1])
+            for name in tasks:
+                rows += scratch_rows(name, cfg, work, log)
+        finally:
+            torch.set_num_threads(old)
+    return {"machine": machine(), "quick": cfg.quick, "rows": rows}

@@ -1,0 +1,110 @@
+"""Stable-Baselines3 PPO on a :class:`~dexforge.learn.vec_task.VecTask` — the bench comparison only.
+
+:func:`make_sb3_vec_env` presents the N worlds as an SB3 ``VecEnv`` (numpy in and out, one SB3 env per world,
+``terminal_observation`` in the infos of finished worlds: the VecTask auto-resets, so the reset observation
+stands in for it, as both trainers then bootstrap time-outs from the same observation). :func:`train_sb3`
+trains SB3's PPO with the same hyperparameters (:class:`~dexforge.learn.ppo.PPOConfig`) and returns a policy
+with :func:`dexforge.learn.ppo.load_policy`'s signature. ``pip install 'dexforge[rl]'`` installs SB3.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+from dexforge.learn.ppo import PPOConfig
+from dexforge.learn.vec_task import VecTask
+
+
+def make_sb3_vec_env(task: VecTask):
+    """An SB3 ``VecEnv`` over ``task``."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import VecEnv
+
+    class TaskVecEnv(VecEnv):
+        def __init__(self):
+            self.task = task
+            obs_space = gym.spaces.Box(-np.inf, np.inf, (task.num_obs,), np.float32)
+            act_space = gym.spaces.Box(-1.0, 1.0, (task.num_actions,), np.float32)
+            super().__init__(task.num_envs, obs_space, act_space)
+            self._actions = np.zeros((task.num_envs, task.num_actions), dtype=np.float32)
+            self.successes = 0
+            self.episodes = 0
+
+        def reset(self):
+            self.reset_infos = [{} for _ in range(self.num_envs)]
+            return self.task.reset().numpy()
+
+        def step_async(self, actions):
+            self._actions = np.asarray(actions, dtype=np.float32)
+
+        def step_wait(self):
+            obs, rew, dones, extras = self.task.step(torch.from_numpy(self._actions))
+            obs_np, d = obs.numpy(), dones.numpy()
+            infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+            to, su = extras["time_outs"].numpy(), extras["success"].numpy()
+            for w in np.flatnonzero(d):  # SB3's interface is per world; this loop is the comparison's cost
+                infos[w] = {"terminal_observation": obs_np[w], "TimeLimit.truncated": bool(to[w]),
+                            "is_success": bool(su[w])}
+            self.episodes += int(d.sum())
+            self.successes += int((d & su).sum())
+            return obs_np, rew.numpy(), d, infos
+
+        def close(self):
+            pass
+
+        def get_attr(self, attr_name, indices=None):
+            return [getattr(self.task, attr_name, None)] * len(self._idx(indices))
+
+        def set_attr(self, attr_name, value, indices=None):
+            setattr(self.task, attr_name, value)
+
+        def env_method(self, method_name, *args, indices=None, **kwargs):
+            return [None] * len(self._idx(indices))
+
+        def env_is_wrapped(self, wrapper_class, indices=None):
+            return [False] * len(self._idx(indices))
+
+        def seed(self, seed=None):
+            return [seed] * self.num_envs
+
+        def _idx(self, indices):
+            if indices is None:
+                return range(self.num_envs)
+            return [indices] if isinstance(indices, int) else list(indices)
+
+    return TaskVecEnv()
+
+
+def train_sb3(task: VecTask, cfg: PPOConfig, *, total_env_steps: int, seed: int = 0):
+    """SB3 PPO on ``task`` with ``cfg``; returns (policy obs -> actions, seconds, env steps done)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    vec = make_sb3_vec_env(task)
+    if cfg.normalize:
+        vec = VecNormalize(vec, norm_obs=True, norm_reward=True, gamma=cfg.gamma, clip_obs=10.0)
+    n = task.num_envs
+    act = {"tanh": torch.nn.Tanh, "elu": torch.nn.ELU, "relu": torch.nn.ReLU}.get(cfg.activation, torch.nn.Tanh)
+    model = PPO("MlpPolicy", vec, learning_rate=cfg.learning_rate, n_steps=cfg.n_steps,
+                batch_size=min(cfg.batch_size, cfg.n_steps * n), n_epochs=cfg.n_epochs, gamma=cfg.gamma,
+                gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range, ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef,
+                max_grad_norm=cfg.max_grad_norm, seed=seed, device="cpu", verbose=0,
+                target_kl=None, policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init,
+                                               "activation_fn": act})
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total_env_steps)
+    seconds = time.perf_counter() - t0
+    norm = vec if isinstance(vec, VecNormalize) else None
+
+    def policy(obs) -> torch.Tensor:
+        o = np.asarray(obs, dtype=np.float32)
+        if norm is not None:
+            o = norm.normalize_obs(o)
+        a, _ = model.predict(o, deterministic=True)
+        return torch.as_tensor(np.clip(a, -1, 1), dtype=torch.float32)
+
+    return policy, seconds, int(model.num_timesteps)

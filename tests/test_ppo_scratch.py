@@ -1,0 +1,121 @@
+"""From-scratch Δ-pose tasks (every registered one): contract, named terms, success tests, Δ-pose motion,
+determinism; the joint-delta bench stage; and ``dexforge bench ppo`` rows on a tiny budget."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from dexforge.learn.scratch import SCRATCH_TASKS, load_tasks, make_task
+
+load_tasks()
+
+
+@pytest.mark.parametrize("name", SCRATCH_TASKS.names())
+def test_task_builds_steps_and_logs_named_terms(name):
+    from dexforge.learn.vec_task import VecTask, check_step_output
+
+    task = make_task(name, num_envs=4, nthread=1)
+    assert isinstance(task, VecTask)
+    obs = task.reset()
+    assert obs.shape == (4, task.num_obs) and obs.dtype == torch.float32
+    g = torch.Generator().manual_seed(0)
+    for _ in range(5):
+        out = task.step(torch.rand((4, task.num_actions), generator=g) * 2 - 1)
+        check_step_output(task, out)
+    terms = out[3]["terms"]
+    assert set(terms) == set(task.weights), "every weighted term is computed and logged under its name"
+    assert all(torch.isfinite(v).all() for v in terms.values())
+    assert SCRATCH_TASKS.get(name).budget > 0
+
+
+@pytest.mark.parametrize("name", SCRATCH_TASKS.names())
+def test_same_seed_same_trajectory(name):
+    a, b = make_task(name, num_envs=2, nthread=1, seed=5), make_task(name, num_envs=2, nthread=1, seed=5)
+    oa, ob = a.reset(), b.reset()
+    act = torch.full((2, a.num_actions), 0.5)
+    for _ in range(3):
+        oa, *_ = a.step(act)
+        ob, *_ = b.step(act)
+    torch.testing.assert_close(oa, ob)
+
+
+def test_delta_pose_action_moves_the_ee_and_stays_in_the_workspace():
+    task = make_task("reach", num_envs=2, nthread=1)
+    task.reset()
+    x0 = task.ee_pos[:, 0].clone()
+    for _ in range(6):
+        task.step(torch.tensor([[1.0, 0.0, 0.0]] * 2))
+    assert (task.ee_pos[:, 0] > x0 + 0.05).all(), "+x action moves the EE forward"
+    for _ in range(40):  # push down past the workspace floor
+        task.step(torch.tensor([[0.0, 0.0, -1.0]] * 2))
+    assert (task.tpos[:, 2] >= task.cfg.workspace_lo[2] - 1e-12).all()
+    assert (task.ee_pos[:, 2] > task.cfg.workspace_lo[2] - 0.02).all()
+
+
+def test_reach_success_at_the_goal_only():
+    task = make_task("reach", num_envs=3, nthread=1)
+    task.reset()
+    task.goal[:] = task.ee_pos.double()
+    task.goal[1, 2] += 0.05  # 5 cm away: not reached
+    assert task.success().tolist() == [True, False, True]
+    _, rew, dones, extras = task.step(torch.zeros(3, 3))
+    assert extras["success"][0] and dones[0] and not extras["time_outs"][0]
+
+
+def test_push_and_lift_success_tests():
+    push = make_task("push", num_envs=2, nthread=1)
+    push.reset()
+    c = push.cube()[:, :2].clone()
+    push.goal[0] = c[0]
+    push.goal[1] = c[1] + torch.tensor([0.1, 0.0], dtype=torch.float64)
+    assert push.success().tolist() == [True, False]
+    lift = make_task("lift", num_envs=2, nthread=1)
+    lift.reset()
+    assert not lift.success().any(), "a cube resting on the table is not lifted"
+    raised = lift.cube().clone()
+    raised[0, 2] += 0.1
+    lift.cube = lambda: raised
+    assert lift.success().tolist() == [True, False]
+
+
+def test_unknown_task_and_field_are_named():
+    from dexforge.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="did you mean 'push'"):
+        make_task("psh")
+    with pytest.raises(ConfigError, match="num_worlds"):
+        make_task("reach", num_worlds=3)
+
+
+def test_joint_delta_stage_task_and_random_rate():
+    from dexforge.learn.bench import make_stage_task, sim_rate
+    from dexforge.learn.vec_task import check_step_output
+
+    task = make_stage_task("joint_delta", 4, sim_threads=1)
+    task.reset()
+    out = task.step(torch.zeros(4, task.num_actions))
+    check_step_output(task, out)
+    assert set(out[3]["terms"]) == {"reach", "action"}
+    assert sim_rate(task, 16) > 0
+
+
+def test_bench_ppo_cli_rows(tmp_path):
+    from typer.testing import CliRunner
+
+    from dexforge.cli import app
+
+    res = CliRunner().invoke(app, ["bench", "ppo", "--json", "--num-envs", "4", "--tasks", "none", "--no-sb3",
+                                   "--sim-threads", "1"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout[res.stdout.index("{"):])
+    rows = out["rows"]
+    assert [(r["stage"], r["num_envs"]) for r in rows] == [("joint_delta", 4), ("delta_pose", 4)]
+    for r in rows:
+        assert r["train_sps"] > 0 and r["sim_sps"] > 0
+        assert np.isclose(r["ratio"], r["train_sps"] / r["sim_sps"], rtol=1e-2)
+    bad = CliRunner().invoke(app, ["bench", "ppo", "--tasks", "rech"])
+    assert bad.exit_code != 0 and "rech" in (bad.output + str(bad.exception))
