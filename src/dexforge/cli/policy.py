@@ -11,10 +11,16 @@ PRIOR_HELP = ("RL stages' prior: tuned (default: the action's tuned primitive + 
               "primitive without per-task constants) | none (PPO alone).")
 
 
-def _threads() -> None:
+SIM_BACKEND_HELP = "Simulation backend: cpu (MuJoCo C threads, default) | warp (MuJoCo Warp; docs/sim_warp.md)."
+
+
+def _threads(sim_backend: str = "cpu") -> None:
+    import os
+
     import torch
 
     torch.set_num_threads(1)
+    os.environ["DEXFORGE_SIM_BACKEND"] = sim_backend  # read by every BatchSim the verb builds
 
 
 def register(app: typer.Typer) -> None:
@@ -29,13 +35,14 @@ def register(app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed"),
         prior: str = typer.Option("tuned", "--prior", help=PRIOR_HELP),
         json_out: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
+        sim_backend: str = typer.Option("cpu", "--sim-backend", help=SIM_BACKEND_HELP),
     ):
         """Generate each stage's reward/success/observation code, plan or train it, chain the stages."""
         from dexforge.cli._common import echo_json, fail
         from dexforge.errors import DexforgeError
         from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
 
-        _threads()
+        _threads(sim_backend)
         try:
             r = TaskRunner(task_dir, TrainOptions(mode=mode, timesteps=timesteps, num_envs=num_envs, resume=resume,
                                                   llm=llm, seed=seed, progress=not json_out, prior=prior))
@@ -58,16 +65,19 @@ def register(app: typer.Typer) -> None:
         episodes: int = typer.Option(64, "--episodes", min=1),
         num_envs: int = typer.Option(32, "--num-envs", min=1),
         seed: int = typer.Option(0, "--seed"),
+        prior: str = typer.Option("tuned", "--prior", help="The prior the stages were trained with. " + PRIOR_HELP),
         json_out: bool = typer.Option(False, "--json"),
+        sim_backend: str = typer.Option("cpu", "--sim-backend", help=SIM_BACKEND_HELP),
     ):
         """Chained rollouts of the trained stages: {"episodes", "success_rate", "per_stage": [...]}."""
         from dexforge.cli._common import echo_json, fail
         from dexforge.errors import DexforgeError
         from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
 
-        _threads()
+        _threads(sim_backend)
         try:
-            res = TaskRunner(task_dir, TrainOptions(mode=mode, num_envs=num_envs, seed=seed, resume=True)).evaluate(episodes)
+            res = TaskRunner(task_dir, TrainOptions(mode=mode, num_envs=num_envs, seed=seed, resume=True,
+                                                    prior=prior)).evaluate(episodes)
         except DexforgeError as exc:
             fail(str(exc))
         if json_out:
@@ -85,16 +95,18 @@ def register(app: typer.Typer) -> None:
         mode: str = typer.Option("motion_planning", "--mode", help=MODE_HELP),
         num_envs: int = typer.Option(32, "--num-envs", min=1),
         max_episodes: int = typer.Option(None, "--max-episodes", help="Give up after this many rollouts."),
+        prior: str = typer.Option("tuned", "--prior", help="The prior the stages were trained with. " + PRIOR_HELP),
         json_out: bool = typer.Option(False, "--json"),
+        sim_backend: str = typer.Option("cpu", "--sim-backend", help=SIM_BACKEND_HELP),
     ):
         """Roll the chain out until N successes; export a Minari dataset (MINARI_DATASETS_PATH)."""
         from dexforge.cli._common import echo_json, fail
         from dexforge.errors import DexforgeError
         from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
 
-        _threads()
+        _threads(sim_backend)
         try:
-            res = TaskRunner(task_dir, TrainOptions(mode=mode, num_envs=num_envs, resume=True)).collect(
+            res = TaskRunner(task_dir, TrainOptions(mode=mode, num_envs=num_envs, resume=True, prior=prior)).collect(
                 episodes, out, max_episodes=max_episodes)
         except DexforgeError as exc:
             fail(str(exc))
@@ -118,13 +130,14 @@ def register(app: typer.Typer) -> None:
         robot: str = typer.Option(None, "--robot", help="Robot of the generated task (ur10e_shadow | franka_leap "
                                                         "...; default: generation's)."),
         json_out: bool = typer.Option(False, "--json"),
+        sim_backend: str = typer.Option("cpu", "--sim-backend", help=SIM_BACKEND_HELP),
     ):
         """generate -> train -> eval -> collect, with videos, curves and report.html under --out."""
         from dexforge.cli._common import echo_json, fail
         from dexforge.errors import DexforgeError
         from dexforge.recipes.gendexhand import RunOptions, run_instruction
 
-        _threads()
+        _threads(sim_backend)
         try:
             res = run_instruction(RunOptions(instruction=instruction, out=out, mode=mode, timesteps=timesteps,
                                              num_envs=num_envs, episodes=episodes, collect=collect_n, llm=llm,

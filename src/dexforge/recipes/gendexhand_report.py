@@ -46,6 +46,17 @@ def _curve_png(path: Path, series: dict[str, list[float]], title: str) -> Path:
     return path
 
 
+def rl_share_section(rows: list[dict[str, Any]]):
+    from dexforge.recipes.gendexhand_train import rl_share
+    from dexforge.report.html import Section
+
+    table = rl_share(rows)
+    text = ("RL's share: each RL stage's success rate with the primitive prior alone (zero residual) next to the "
+            "trained residual policy, on the same start worlds." if table else
+            "No RL stage ran with a prior (motion planning only, or --prior none).")
+    return Section("RL's share (prior alone vs after PPO)", text=text, table=table or None)
+
+
 def write_run_report(out: Path, runner: TaskRunner, res: dict[str, Any]) -> dict[str, Any]:
     """Curves (PNG), one rollout video (MP4) and ``report.html`` in ``out``."""
     import mujoco
@@ -85,6 +96,7 @@ def write_run_report(out: Path, runner: TaskRunner, res: dict[str, Any]) -> dict
     sections = [
         Section("Evaluation", text=f"success rate {ev['success_rate']:.3f} over {ev['episodes']} chained episodes",
                 table=ev["per_stage"]),
+        rl_share_section(res["train"]["stages"]),
         Section("Training", table=[{k: v for k, v in r.items() if k != "plan_failures"} for r in res["train"]["stages"]],
                 images=images),
         Section("Rollout" + (" (successful)" if eps else " (no successful episode; first attempt)"), videos=videos),

@@ -110,10 +110,25 @@ def train_stages(runner: TaskRunner) -> dict[str, Any]:
     return _write(runner, rows, total_steps, t0)
 
 
+def rl_share(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per RL stage: success of the prior alone (zero residual) and after PPO on the same start worlds, and
+    which did the work (``prior``: PPO added nothing; ``PPO``: the prior alone failed everywhere; ``both``)."""
+    out = []
+    for r in rows:
+        if r.get("method") != "RL" or "prior_success_rate" not in r:
+            continue
+        p, t = float(r["prior_success_rate"]), float(r["pool_success_rate"])
+        who = "PPO" if p == 0.0 and t > 0.0 else ("prior" if t <= p else "both")
+        out.append({"stage": r["stage"], "worlds": r.get("pool_episodes"), "prior alone": p, "after PPO": t,
+                    "gain": round(t - p, 4), "did the work": who})
+    return out
+
+
 def _write(runner: TaskRunner, rows, total_steps: int, t0: float, stopped: dict | None = None) -> dict[str, Any]:
     metrics = {"mode": runner.opts.mode, "prior": runner.opts.prior, "stages": rows, "train_env_steps": total_steps,
                "train_seconds": round(time.perf_counter() - t0, 1),
                "completed_stages": sum(1 for r in rows if r["pool_successes"] > 0), "num_stages": len(runner.stages)}
+    metrics["rl_share"] = rl_share(rows)
     if stopped is not None:
         metrics["stopped"] = stopped
     runner._update_metrics(train=metrics)
