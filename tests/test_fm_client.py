@@ -110,6 +110,17 @@ def test_responder_module_skipping_is_exact():
     assert "dexforge.fm.builtin_responders" in load_responders()
 
 
+def test_responder_modules_are_discovered_and_all_exist():
+    import importlib.util
+
+    from dexforge.fm.responders import discover_responder_modules
+
+    mods = discover_responder_modules()
+    assert mods[0] == "dexforge.fm.builtin_responders" and "dexforge.tasks.responders" in mods
+    assert all(importlib.util.find_spec(m) is not None for m in mods)  # no module named that does not exist
+    assert set(mods) <= set(load_responders())
+
+
 def test_replay_miss_names_prompt_and_hash(tmp_path):
     cassette = tmp_path / "c.jsonl"
     get_client("heuristic", record=cassette).ask("ping", {"nonce": "a"})

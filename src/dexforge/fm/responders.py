@@ -1,9 +1,11 @@
 """Offline answers: the heuristic backend dispatches on prompt id to a responder function.
 
 A responder lives next to the prompt's owner (``dexforge.tasks.responders`` answers ``task_propose``...)
-and registers itself with :func:`register_responder`. The modules below are imported lazily the first
-time the heuristic backend needs a responder; a listed module that does not exist (yet) is skipped, any
-other import error is raised. Extra modules: ``DEXFORGE_RESPONDER_MODULES=pkg.mod,pkg.other``.
+and registers itself with :func:`register_responder`. Responder modules are discovered, not listed: every
+``dexforge/<package>/responders.py`` on disk (plus ``dexforge.fm.builtin_responders``) is imported lazily the
+first time the heuristic backend needs a responder, so a package adds its responders by adding that file.
+Extra modules: ``DEXFORGE_RESPONDER_MODULES=pkg.mod,pkg.other``; an extra module that does not exist is
+skipped, any other import error is raised.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import importlib
 import os
 from collections.abc import Callable
+from pathlib import Path
 
 from dexforge.fm.errors import NoResponderError
 from dexforge.fm.types import FMRequest
@@ -18,16 +21,19 @@ from dexforge.registry import Registry
 
 Responder = Callable[[FMRequest], str]
 
-RESPONDER_MODULES: list[str] = [
-    "dexforge.fm.builtin_responders",
-    "dexforge.tasks.responders",
-    "dexforge.actions.responders",
-    "dexforge.grasp.responders",
-    "dexforge.goals.responders",
-    "dexforge.diffusion.responders",
-    "dexforge.control.responders",
-    "dexforge.recipes.responders",
-]
+BUILTIN_RESPONDERS = "dexforge.fm.builtin_responders"
+
+
+def discover_responder_modules() -> list[str]:
+    """``dexforge.<package>.responders`` for every package directory holding a ``responders.py`` (sorted)."""
+    root = Path(__file__).resolve().parent.parent  # src/dexforge
+    found = sorted(f"dexforge.{p.parent.name}.responders" for p in root.glob("*/responders.py")
+                   if (p.parent / "__init__.py").is_file() and p.parent.name != "fm")
+    return [BUILTIN_RESPONDERS, *found]
+
+
+RESPONDER_MODULES: list[str] = discover_responder_modules()
+"""The responder modules found at import time (each exists on disk)."""
 
 RESPONDERS: Registry[Responder] = Registry("responder", error=NoResponderError)
 _loaded: set[str] = set()
@@ -58,8 +64,9 @@ def register_responder(prompt_id: str) -> Callable[[Responder], Responder]:
 
 
 def responder_modules() -> list[str]:
+    mods = discover_responder_modules()
     extra = [m.strip() for m in os.environ.get("DEXFORGE_RESPONDER_MODULES", "").split(",") if m.strip()]
-    return RESPONDER_MODULES + [m for m in extra if m not in RESPONDER_MODULES]
+    return mods + [m for m in extra if m not in mods]
 
 
 def _is_missing_module(exc: ModuleNotFoundError, module: str) -> bool:
