@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from dexforge.cli import app
 
-KEYS = {"model", "num_envs", "threads", "dexforge_sps", "rollout_sps", "gymnasium_sps", "ratio_rollout", "ratio_gymnasium"}
+KEYS = {"model", "num_envs", "device", "threads", "dexforge_sps", "rollout_sps", "gymnasium_sps", "ratio_rollout", "ratio_gymnasium"}
 
 
 def test_bench_sim_json_rows():
@@ -21,7 +21,7 @@ def test_bench_sim_json_rows():
     rows = out["rows"]
     assert [r["num_envs"] for r in rows] == [1, 4]
     for r in rows:
-        assert set(r) == KEYS and r["model"] == "adroit_door" and r["threads"] == 2
+        assert set(r) == KEYS and r["model"] == "adroit_door" and r["threads"] == 2 and r["device"] == "cpu-threads"
         assert r["dexforge_sps"] > 0 and r["rollout_sps"] > 0 and r["gymnasium_sps"] > 0
         assert abs(r["ratio_rollout"] - r["dexforge_sps"] / r["rollout_sps"]) < 1e-2
         assert abs(r["ratio_gymnasium"] - r["dexforge_sps"] / r["gymnasium_sps"]) < 1e-2
