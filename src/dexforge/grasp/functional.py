@@ -74,6 +74,9 @@ class GraspConfig:
     """Resample without running nlopt when the settled sample still violates a constraint by more (m)."""
     polish_evals: int = 10
     """Evaluations nlopt may spend raising l* after its first feasible point."""
+    stall_evals: int = 15
+    """Abandon an attempt whose merit (violation / contact_tol + l* shortfall / l_min) has not improved by
+    3 % in this many evaluations before any feasible point."""
     max_attempts: int = 30
     """Attempts (resampled q0) per requested grasp before giving up on it."""
     pos_bound: float = 0.05
@@ -99,6 +102,8 @@ class FunctionalGrasp:
     """Pad facing direction to d_act, degrees."""
     seconds: float
     """Wall time for this grasp, including the failed attempts before it."""
+    cpu_seconds: float
+    """Process CPU time for the same span (what the grasp costs on a loaded machine)."""
     attempts: int
     """Attempts spent on this grasp (1 = first try)."""
     q: np.ndarray
@@ -114,6 +119,7 @@ class FunctionalGrasp:
         return {"feasible": bool(self.feasible), "metric": round(float(self.metric), 6),
                 "activation_distance": round(float(self.activation_distance), 5),
                 "activation_angle": round(float(self.activation_angle), 3), "seconds": round(float(self.seconds), 4),
+                "cpu_seconds": round(float(self.cpu_seconds), 4),
                 "finger": self.finger, "attempts": int(self.attempts)}
 
     def to_dict(self) -> dict:
@@ -278,9 +284,16 @@ def _optimize(prob: _Problem, cfg: GraspConfig) -> np.ndarray:
     opt.set_lower_bounds(lo / S)
     opt.set_upper_bounds(hi / S)
 
+    stall = {"merit": np.inf, "at": prob.evals}
+
     def objective(z, grad):
         x = z * S
         v = prob.eval(x)
+        merit = _violation(v, prob, cfg) / cfg.contact_tol + max(cfg.l_min - v["l"], 0.0) / cfg.l_min
+        if merit < 0.97 * stall["merit"]:
+            stall.update(merit=merit, at=prob.evals)
+        elif best["first"] is None and prob.evals - stall["at"] >= cfg.stall_evals:
+            opt.force_stop()  # no progress towards feasibility: resample instead
         if prob.feasible(v) and v["l"] > best["l"]:
             best.update(x=x.copy(), feasible=True, l=v["l"])
             if best["first"] is None:
@@ -342,8 +355,8 @@ L_SCALE = 10.0
 """The objective and the l* >= l_min constraint in units of 0.1 l*."""
 
 
-def _finish(h: HandObject, prob: _Problem, x: np.ndarray, feasible: bool, seconds: float, attempts: int,
-            cfg: GraspConfig) -> FunctionalGrasp:
+def _finish(h: HandObject, prob: _Problem, x: np.ndarray, feasible: bool, seconds: tuple[float, float],
+            attempts: int, cfg: GraspConfig) -> FunctionalGrasp:
     from dexforge.grasp.verify import verify_in_mujoco
 
     v = prob.eval(x)
@@ -356,7 +369,7 @@ def _finish(h: HandObject, prob: _Problem, x: np.ndarray, feasible: bool, second
     ang = float(np.degrees(np.arccos(np.clip(v["act_cos"], -1, 1))))
     return FunctionalGrasp(object_id=h.object_id, finger=prob.s.finger, feasible=ok, metric=max(v["l"], 0.0),
                            ferrari_canny=fc, activation_distance=v["act_dist"], activation_angle=ang,
-                           seconds=seconds, attempts=attempts, q=q, contact_dist=check.pad_distance,
+                           seconds=seconds[0], cpu_seconds=seconds[1], attempts=attempts, q=q, contact_dist=check.pad_distance,
                            max_penetration=check.max_penetration)
 
 
@@ -406,7 +419,7 @@ def synthesize(object_id: str, p_act=None, d_act=None, *, num: int = 1, seed: in
     rng = np.random.default_rng(seed)
     out: list[FunctionalGrasp] = []
     for _ in range(num):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fallback = None
         for attempt in range(1, cfg.max_attempts + 1):
             s = sample_initial(h, p_act, d_act, rng, finger=finger, candidates=cfg.ik_candidates)
@@ -414,7 +427,7 @@ def synthesize(object_id: str, p_act=None, d_act=None, *, num: int = 1, seed: in
             x = _optimize(prob, cfg)
             feasible = prob.feasible(prob.eval(x))
             if feasible:
-                g = _finish(h, prob, x, True, time.perf_counter() - t0, attempt, cfg)
+                g = _finish(h, prob, x, True, (time.perf_counter() - t0, time.process_time() - c0), attempt, cfg)
                 if g.feasible:
                     out.append(g)
                     break
@@ -422,7 +435,8 @@ def synthesize(object_id: str, p_act=None, d_act=None, *, num: int = 1, seed: in
                 fallback = (prob, x)
         else:
             prob, x = fallback
-            out.append(_finish(h, prob, x, False, time.perf_counter() - t0, cfg.max_attempts, cfg))
+            out.append(_finish(h, prob, x, False, (time.perf_counter() - t0, time.process_time() - c0),
+                               cfg.max_attempts, cfg))
     return out
 
 

@@ -216,9 +216,7 @@ def _simplex_min_weight(W: np.ndarray) -> MinWeightResult:
     T[-1, :] = 0.0
     T[-1, m:m + rows] = 1.0
     T[-1] -= T[:rows].sum(axis=0)
-    if not _run_simplex(T, basis, allowed=m + rows):
-        return MinWeightResult(LSTAR_INFEASIBLE, np.zeros(m), np.zeros(6))
-    if -T[-1, -1] > 1e-9:
+    if not _run_simplex(T, basis, allowed=m + rows, stop_at=1e-11) or -T[-1, -1] > 1e-9:
         return MinWeightResult(LSTAR_INFEASIBLE, np.zeros(m), np.zeros(6))
     # drive artificials out of the basis (degenerate rows) where a real column can replace them
     keep = np.ones(rows, dtype=bool)
@@ -248,11 +246,15 @@ def _simplex_min_weight(W: np.ndarray) -> MinWeightResult:
     return MinWeightResult(float(lstar), alpha, y / m)
 
 
-def _run_simplex(T: np.ndarray, basis: np.ndarray, *, allowed: int, active: np.ndarray | None = None) -> bool:
-    """Pivot until optimal; columns >= ``allowed`` never enter. False if unbounded or out of pivots."""
+def _run_simplex(T: np.ndarray, basis: np.ndarray, *, allowed: int, active: np.ndarray | None = None,
+                 stop_at: float | None = None) -> bool:
+    """Pivot until optimal (or the objective is <= ``stop_at``); columns >= ``allowed`` never enter.
+    False if unbounded or out of pivots. Bland's rule (entering and leaving) after 50 pivots."""
     rows = T.shape[0] - 1
     act = np.ones(rows, dtype=bool) if active is None else active
     for it in range(_MAX_PIVOTS):
+        if stop_at is not None and -T[-1, -1] <= stop_at:
+            return True
         red = T[-1, :allowed]
         neg = np.flatnonzero(red < -_PIV_TOL)
         if neg.size == 0:
@@ -265,6 +267,9 @@ def _run_simplex(T: np.ndarray, basis: np.ndarray, *, allowed: int, active: np.n
         ratios = np.full(rows, np.inf)
         ratios[ok] = T[:rows, -1][ok] / colv[ok]
         r = int(np.argmin(ratios))
+        if it >= 50:  # Bland: among tied rows, the basic variable with the smallest index leaves
+            tied = np.flatnonzero(ratios <= ratios[r] + 1e-12)
+            r = int(tied[np.argmin(basis[tied])])
         _pivot(T, r, c)
         basis[r] = c
     return False
