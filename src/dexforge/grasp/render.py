@@ -28,6 +28,8 @@ def render_grasps(grasps: list[FunctionalGrasp], out_dir: str | os.PathLike, *, 
     if width > m.vis.global_.offwidth or height > m.vis.global_.offheight:
         raise ValueError(f"{width}x{height} exceeds the offscreen buffer {m.vis.global_.offwidth}x"
                          f"{m.vis.global_.offheight}")
+    m.vis.headlight.ambient[:] = (0.45, 0.45, 0.45)  # the grasp model has no lights of its own
+    m.vis.headlight.diffuse[:] = (0.65, 0.65, 0.65)
     d = mujoco.MjData(m)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
