@@ -14,11 +14,13 @@ def register(app: typer.Typer) -> None:
     def generate(
         out: Path = typer.Option(..., "--out", help="Run directory (one sub-directory per task)."),
         num: int = typer.Option(1, "--num", min=1, help="Number of tasks to generate."),
-        instruction: str = typer.Option(None, "--instruction", help="Expand this human instruction instead."),
+        instruction: str = typer.Option(None, "--instruction", help="Build the task this sentence asks for; exits 1 "
+                                        "naming the verb or object the backend cannot map."),
         seed: int = typer.Option(0, "--seed"),
         llm: str = typer.Option(None, "--llm", help="heuristic (default), openai:<model>, anthropic:<model>, replay:<file>"),
         max_refine: int = typer.Option(3, "--max-refine", min=0, help="Largest number of critique rounds."),
-        robot: str = typer.Option("ur10e_shadow", "--robot"),
+        robot: str = typer.Option("ur10e_shadow", "--robot", help="Robot of every task: ur10e_shadow | franka_leap "
+                                                                  "(`dexforge assets` lists the registry)."),
         resume: bool = typer.Option(False, "--resume", help="Continue a run in OUT, skipping finished tasks."),
         no_render: bool = typer.Option(False, "--no-render", help="Skip the per-round PNG renders."),
         json_out: bool = typer.Option(False, "--json"),
@@ -34,7 +36,8 @@ def register(app: typer.Typer) -> None:
             if not json_out:
                 state = "error: " + t.error if t.error else (
                     f"checks {'pass' if t.passed_before else 'FAIL'} -> {'pass' if t.passed_after else 'FAIL'} "
-                    f"after {t.rounds} round(s), {t.seconds:.1f} s")
+                    f"after {t.rounds} round(s), {t.seconds:.1f} s"
+                    + (f"; {len(t.substitutions)} substitution(s), see task.yaml" if t.substitutions else ""))
                 typer.echo(f"[{t.index + 1}/{num}] {t.task_dir or '-'}: {state}")
 
         try:

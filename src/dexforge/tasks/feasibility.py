@@ -14,7 +14,7 @@ planner the run uses) from the home pose to the palm goal of every motion-planni
 Each goal becomes a ``feasible`` :class:`~dexforge.tasks.checks.Check`. The offline critic turns a failure into
 move / rotate directives (:func:`feasibility_directives`): it tries spots closer to the robot's forward axis
 and base (articulated objects turned to face the robot) and keeps the first that passes every physical
-check and this one. The planner's budget is kept small (``PLAN_TIME_S``) so a round costs about a second.
+check and this one. A feasible round costs about a second; an infeasible one up to a minute (candidates).
 """
 
 from __future__ import annotations
@@ -32,11 +32,13 @@ FEASIBLE = "feasible"
 """Name of the check (next to :data:`dexforge.tasks.checks.CHECK_NAMES`)."""
 STANDOFF_M = 0.08
 """Pre-grasp stand-off (m) of the run's approach plan (``dexforge.actions.goals.STANDOFF``)."""
-PLAN_TIME_S = 2.0
-"""Planner budget (s) per stage target; the run's own budget is larger, so a pass here is a firm pass."""
+PLAN_TIME_S = 5.0
+"""Planner budget (s) per stage target, the run planner's default (``PlannerConfig.time_limit``). The budget is
+wall time: at 2 s the same scene planned on a quiet machine and failed at load 12. A feasible target
+usually plans in well under a second, so the budget is spent only on failures."""
 IK_RESTARTS = 6
 """Random IK restarts per target (the run's planner uses 12)."""
-MAX_CANDIDATES = 10
+MAX_CANDIDATES = 8
 """Largest number of relocations the offline critic tries for one infeasible object."""
 
 

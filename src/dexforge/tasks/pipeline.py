@@ -163,7 +163,11 @@ def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dic
     result = refine_scene(client, cfg, task_description=proposal.description,
                           joint_requirements=selection["joint_requirements"],
                           renders_dir=task_dir / "renders" if opts.render else None, max_rounds=opts.max_refine,
-                          stage_targets=targets_of if opts.feasibility else None)
+                          stage_targets=targets_of if opts.feasibility else None,
+                          on_round=lambda r: progress(
+                              f"[generate] {task_dir.name}: refine round {r['round']}: "
+                              + ("every check passes" if r["passed"] else "failed " + ", ".join(r.get("failed", [])))
+                              + f", {len(r.get('directives', []))} directive(s), {r.get('seconds', 0):.1f} s"))
     atomic_write_json(task_dir / "refine.json", result.to_dict())
     stages = decompose(client, proposal, result.config, objects=objects, robot=robot)
     final = apply_default(result.config.model_copy(update={"stages": stages}), opts.randomization)
@@ -173,8 +177,6 @@ def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dic
                       rounds=len(result.rounds), seconds=round(time.perf_counter() - t0, 3),
                       description=proposal.description, substitutions=list(proposal.substitutions),
                       error=infeasible_message(task_dir, result.infeasible))
-    if out.error:
-        progress(f"[generate] {task_dir.name}: {out.error}")
     atomic_write_json(task_dir / "summary.json", {**out.to_dict(), "template": proposal.template,
                                                   "assets": [o.asset for o in proposal.objects]})
     return out

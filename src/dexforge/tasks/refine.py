@@ -92,12 +92,14 @@ def ask_directives(client, cfg: SceneConfig, report: SceneReport, *, images, tas
 
 def refine_scene(client, cfg: SceneConfig, *, task_description: str, joint_requirements: dict[str, str] | None = None,
                  renders_dir: str | Path | None = None, max_rounds: int = MAX_REFINE, render_size=RENDER_SIZE,
-                 stage_targets: Callable[[SceneConfig], list[dict]] | None = None) -> RefineResult:
+                 stage_targets: Callable[[SceneConfig], list[dict]] | None = None,
+                 on_round: Callable[[dict], None] | None = None) -> RefineResult:
     """Run the loop; ``renders_dir`` None skips rendering (the critic then gets no images).
 
     ``stage_targets(cfg)`` (:func:`dexforge.tasks.feasibility.stage_targets` of the scene's stages) turns on
     the kinematic feasibility check: once a round passes every physical check, every stage target must have
-    an IK solution and a collision-free plan, else the critic is asked to move or rotate the object."""
+    an IK solution and a collision-free plan, else the critic is asked to move or rotate the object.
+    ``on_round(record)`` is called after every round (progress lines)."""
     from dexforge.errors import DexforgeError
     from dexforge.scene.builder import build_scene
 
@@ -124,6 +126,8 @@ def refine_scene(client, cfg: SceneConfig, *, task_description: str, joint_requi
         if k == max_rounds:
             rec["seconds"] = round(time.perf_counter() - t0, 3)
             result.rounds.append(rec)
+            if on_round is not None:
+                on_round(rec)
             break
         text, directives, new = ask_directives(client, cfg, report, images=images, task_description=task_description,
                                                joint_requirements=req, round_index=k + 1, targets=targets)
@@ -131,6 +135,8 @@ def refine_scene(client, cfg: SceneConfig, *, task_description: str, joint_requi
         rec["directives"] = [d.to_dict() for d in directives]
         rec["seconds"] = round(time.perf_counter() - t0, 3)
         result.rounds.append(rec)
+        if on_round is not None:
+            on_round(rec)
         if not directives:
             break
         cfg = new
