@@ -18,6 +18,8 @@ def add_run_command(sub: typer.Typer) -> None:
                                      help="vlm-cem | vlm-cem-directional | pivot-se3 | pivot-translation"),
             candidates: int = typer.Option(3, help="grasp candidates"),
             trials: int = typer.Option(5, help="randomized placements per candidate"),
+            pool: int = typer.Option(3, help="grasps synthesized per kept candidate (unreachable or table-"
+                                              "penetrating ones are dropped)"),
             rl_episodes: int = typer.Option(192, help="PPO budget in episodes (0: the primitive alone)"),
             seed: int = typer.Option(0),
             no_video: bool = typer.Option(False, "--no-video", help="skip the rollout videos"),
@@ -32,9 +34,9 @@ def add_run_command(sub: typer.Typer) -> None:
 
         if goal not in METHODS:
             fail(f"--goal: unknown method '{goal}' ({', '.join(METHODS)})")
-        if candidates < 1 or trials < 1 or rl_episodes < 0:
-            fail("--candidates and --trials must be >= 1, --rl-episodes >= 0")
-        cfg = CodexConfig(goal=goal, candidates=candidates, trials=trials, rl_episodes=rl_episodes, seed=seed,
+        if candidates < 1 or trials < 1 or pool < 1 or rl_episodes < 0:
+            fail("--candidates, --trials and --pool must be >= 1, --rl-episodes >= 0")
+        cfg = CodexConfig(goal=goal, candidates=candidates, trials=trials, pool=pool, rl_episodes=rl_episodes, seed=seed,
                           video=not no_video)
         log = (lambda s: typer.echo(s, err=True)) if json_out else typer.echo
         try:

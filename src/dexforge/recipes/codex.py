@@ -33,6 +33,13 @@ class CodexConfig:
     """Grasp candidates synthesized (paper: 3)."""
     trials: int = 5
     """Randomized placements per candidate (paper: 5)."""
+    pool: int = 3
+    """Grasps synthesized per kept candidate: the optimization sees only hand and tool, so candidates whose
+    palm pose the arm cannot reach or whose hand goes into the table are dropped (``grasp_clearance``)."""
+    max_ik_error: float = 0.005
+    """m: palm pose error of the arm IK above which a candidate is unreachable."""
+    max_table_pen: float = 0.002
+    """m: robot-table penetration at the grasp above which a candidate is dropped."""
     seed: int = 0
     rl_episodes: int = 192
     """PPO budget in episodes (one episode = one primitive execution); 0 = primitive only."""
@@ -123,19 +130,30 @@ def prepare(client, instruction: str, out: Path, cfg: CodexConfig, renderer_fact
     finally:
         r.close()
     grasps = _load(out / "grasps.json")
-    if grasps is None or len(grasps) < cfg.candidates:
+    if grasps is None or len(grasps) < cfg.candidates * cfg.pool:
         from dexforge.grasp.functional import synthesize
+        from dexforge.recipes.codex_primitive import grasp_clearance
 
         t0 = time.perf_counter()
-        gs = synthesize(task.tool, np.asarray(g["p_act_obj"]), np.asarray(g["d_act_obj"]), num=cfg.candidates,
-                        seed=cfg.seed)
-        grasps = [{"finger": x.finger, "feasible": bool(x.feasible), "metric": float(x.metric),
-                   "activation_distance": float(x.activation_distance), "seconds": float(x.seconds),
-                   "q": np.asarray(x.q).tolist()} for x in gs]
+        gs = synthesize(task.tool, np.asarray(g["p_act_obj"]), np.asarray(g["d_act_obj"]),
+                        num=cfg.candidates * cfg.pool, seed=cfg.seed)
+        grasps = []
+        for x in gs:
+            q = np.asarray(x.q)
+            err, pen = grasp_clearance(built, TOOL_NAME, q[:3], q[3:7], q[7:])
+            grasps.append({"finger": x.finger, "feasible": bool(x.feasible), "metric": float(x.metric),
+                           "activation_distance": float(x.activation_distance), "seconds": float(x.seconds),
+                           "ik_error": round(err, 4), "table_penetration": round(pen, 4),
+                           "in_scene": bool(x.feasible and err <= cfg.max_ik_error and pen <= cfg.max_table_pen),
+                           "q": q.tolist()})
         atomic_write_json(out / "grasps.json", grasps)
         log(f"[codex] {len(gs)} grasp candidates in {time.perf_counter() - t0:.1f} s "
-            f"({sum(x['feasible'] for x in grasps)} feasible)")
-    return Setup(task, built, g, goal, grasps[: cfg.candidates], p_eff, axis_obj)
+            f"({sum(x['feasible'] for x in grasps)} feasible, {sum(x['in_scene'] for x in grasps)} reachable "
+            "without touching the table)")
+    # the first `candidates` that are feasible in the scene (then the rest, in synthesis order)
+    order = sorted(range(len(grasps)), key=lambda i: (not grasps[i]["in_scene"], i))
+    grasps = [grasps[i] for i in order[: cfg.candidates]]
+    return Setup(task, built, g, goal, grasps, p_eff, axis_obj)
 
 
 def episode_for(setup: Setup, cand: np.ndarray) -> Episode:

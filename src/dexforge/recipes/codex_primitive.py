@@ -136,6 +136,38 @@ def palm_offset(built) -> tuple[np.ndarray, np.ndarray]:
     return rel_pos, quat_mul(quat_conj(d.xquat[b]), q_site)
 
 
+def grasp_clearance(built, tool: str, hand_pos, hand_quat, joints) -> tuple[float, float]:
+    """(IK position error m, deepest robot-table / robot-floor penetration m) of a grasp at the tool's initial
+    pose: the arm solved to the grasp palm pose, the hand at the grasp joints. Candidates come from an
+    optimization that sees only the hand and the tool, so this is where the table is checked."""
+    from dexforge.control.ik import solve_pose
+    from dexforge.sim.layout import layout_from_built
+
+    m = built.model
+    d = built.make_data()
+    lay = layout_from_built(built)
+    obj = built.object(tool)
+    tp, tq = d.xpos[obj.body_id].copy(), d.xquat[obj.body_id].copy()
+    rel_p, rel_q = palm_offset(built)
+    hq = np.asarray(hand_quat, float)
+    pq = quat_mul(tq, quat_mul(hq, rel_q))
+    pp = tp + quat_rotate(tq, np.asarray(hand_pos, float) + quat_rotate(hq, rel_p))
+    q = solve_pose(m, lay, d.qpos.copy(), pp, pq)
+    hand = lay.qpos_adr[np.asarray(lay.groups["hand"])]
+    q[hand] = joints
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    err = float(np.linalg.norm(d.site_xpos[built.robot.palm_site_id] - pp))
+    robot = set(built.robot.geom_ids.tolist())
+    static = {built.table_geom_id, built.floor_geom_id}
+    pen = 0.0
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if {int(c.geom1), int(c.geom2)} & static and {int(c.geom1), int(c.geom2)} & robot:
+            pen = max(pen, -float(c.dist))
+    return err, pen
+
+
 def _state_offset(model, bit: int) -> int:
     sig = int(mujoco.mjtState.mjSTATE_INTEGRATION)
     return sum(mujoco.mj_stateSize(model, 1 << b) for b in range(bit) if sig & (1 << b))
@@ -316,4 +348,4 @@ class GraspMoveActuate:
 
 
 __all__ = ["ACTION_DIM", "FINGER_GROUP", "OBS_DIM", "Episode", "GMAConfig", "GraspMoveActuate", "Outcome",
-           "palm_offset"]
+           "grasp_clearance", "palm_offset"]

@@ -52,6 +52,8 @@ class IkerConfig:
     """Training seed; evaluation uses ``seed + 1000``."""
     progress: bool = False
     """PPO progress lines."""
+    init_from: str | None = None
+    """Policy directory to start from (policy reuse across configurations of one scenario); None: scratch."""
 
 
 def _poses7(built, data) -> dict[str, np.ndarray]:
@@ -68,6 +70,13 @@ def _moved_scene(scene, poses: dict[str, np.ndarray]):
     return out
 
 
+def torch_load_steps(path: Path) -> int:
+    """Env steps recorded in a PPO checkpoint."""
+    import torch
+
+    return int(torch.load(path, weights_only=False, map_location="cpu")["env_steps"])
+
+
 def _train_eval(scene, kps: KeypointSet, prog: StageProgram, cfg: IkerConfig, stage_dir: Path) -> dict[str, Any]:
     from dexforge.learn.ppo import PPOConfig, load_policy, train
 
@@ -78,7 +87,17 @@ def _train_eval(scene, kps: KeypointSet, prog: StageProgram, cfg: IkerConfig, st
     ppo = PPOConfig(n_steps=16, batch_size=256, net_arch=[256, 128, 64], activation="elu", gamma=0.99,
                     learning_rate=5e-4, log_std_init=-0.7, ent_coef=0.0, threads=1)
     t0 = time.perf_counter()
-    res = train(task, ppo, stage_dir / "policy", total_env_steps=cfg.train_steps, seed=cfg.seed, progress=cfg.progress)
+    start = 0
+    if cfg.init_from:  # continue another stage's policy (same observation size): copy its checkpoint
+        import shutil
+
+        from dexforge.learn.ppo import CHECKPOINT
+
+        (stage_dir / "policy").mkdir(parents=True, exist_ok=True)
+        shutil.copy(Path(cfg.init_from) / CHECKPOINT, stage_dir / "policy" / CHECKPOINT)
+        start = int(torch_load_steps(stage_dir / "policy" / CHECKPOINT))
+    res = train(task, ppo, stage_dir / "policy", total_env_steps=start + cfg.train_steps, seed=cfg.seed,
+                progress=cfg.progress, resume=bool(cfg.init_from))
     train_s = time.perf_counter() - t0
     ev_cfg = TaskConfig(**{**asdict(tc), "num_envs": cfg.eval_envs, "reward": tc.reward})
     ev = KeypointTask(scene, kps, prog.object, prog.ids, targets, prog.grasp, ev_cfg, seed=cfg.seed + 1000,
@@ -86,8 +105,8 @@ def _train_eval(scene, kps: KeypointSet, prog: StageProgram, cfg: IkerConfig, st
     zero = ev.rollout(lambda o: np.zeros((len(o), 6)), seed=cfg.seed + 1000)
     out = ev.rollout(load_policy(stage_dir / "policy"), seed=cfg.seed + 1000)
     hist = res.history
-    return {"train_seconds": round(train_s, 2), "env_steps": res.env_steps,
-            "sps": round(res.env_steps / max(train_s, 1e-9), 1),
+    return {"train_seconds": round(train_s, 2), "env_steps": res.new_env_steps, "init_from": cfg.init_from,
+            "sps": round(res.new_env_steps / max(train_s, 1e-9), 1),
             "success_rate": float(out["success"].mean()), "zero_action_success_rate": float(zero["success"].mean()),
             "mean_keypoint_distance": float(out["distance"].mean()),
             "zero_action_mean_keypoint_distance": float(zero["distance"].mean()),
@@ -95,9 +114,12 @@ def _train_eval(scene, kps: KeypointSet, prog: StageProgram, cfg: IkerConfig, st
             "reward_last": hist[-1].get("reward/total") if hist else None, "_eval": out}
 
 
-def run_iker(instruction: str, scene, out_dir, client, cfg: IkerConfig | None = None) -> dict[str, Any]:
+def run_iker(instruction: str, scene, out_dir, client, cfg: IkerConfig | None = None, *,
+             reuse: dict[int, str] | None = None) -> dict[str, Any]:
     """Run IKER on ``scene`` (a :class:`~dexforge.scene.config.SceneConfig`) for ``instruction``; writes
-    ``metrics.json``, ``stage_<k>/`` (overlay, program, policy) and ``report.html`` under ``out_dir``."""
+    ``metrics.json``, ``stage_<k>/`` (overlay, program, policy) and ``report.html`` under ``out_dir``.
+
+    ``reuse``: stage number -> a policy directory that stage starts from (the bench's policy reuse)."""
     from dexforge.keypoints.overlay import ghost_robot, render_overlay
     from dexforge.render.offscreen import RenderSettings, SceneRenderer, save_png
     from dexforge.report.html import Section, write_report
@@ -157,11 +179,15 @@ def run_iker(instruction: str, scene, out_dir, client, cfg: IkerConfig | None = 
             done = True
             sections.append(Section(f"stage {k + 1}: done", text=prog.code, images=[sd / "overlay.png"]))
             break
-        res = _train_eval(current, kps, prog, cfg, sd)
+        from dataclasses import replace
+
+        stage_cfg = replace(cfg, init_from=(reuse or {}).get(k + 1, cfg.init_from))
+        res = _train_eval(current, kps, prog, stage_cfg, sd)
         ev = res.pop("_eval")
         last_eval = (ev, prog)
         ok0 = bool(ev["success"][0])
-        row = {"stage": k + 1, "object": prog.object, "grasp": prog.grasp, "success_world0": ok0, **res}
+        row = {"stage": k + 1, "object": prog.object, "grasp": prog.grasp, "success_world0": ok0,
+               "policy": str(sd / "policy"), **res}
         stages.append(row)
         atomic_write_json(sd / "result.json", row)
         history.append({"code": prog.code, "object": prog.object, "grasp": prog.grasp, "success": ok0, "image": img})
