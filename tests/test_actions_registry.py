@@ -200,3 +200,15 @@ def test_pour_parses_upside_down_and_degrees():
     s = "the bottle is tilted more than 45 degrees"
     spec.parse(f, s, parse_numbers(s))
     assert math.isclose(f.angle, math.radians(45))
+
+
+def test_a_stage_no_action_matches_is_refused_naming_it():
+    from dexforge.actions.facts import describe_stage
+    from dexforge.errors import ConfigError
+    from dexforge.scene.config import SceneConfig
+
+    cfg = SceneConfig(objects=[{"name": "towel", "asset": "everyday/sponge", "pos": [0.1, 0.1, 0.0]}])
+    with pytest.raises(ConfigError, match="'fold the towel'.*actions: approach"):
+        describe_stage({"name": "00_fold_towel", "instruction": "fold the towel", "method": "RL"}, cfg)
+    f = describe_stage({"name": "00_fold_towel", "instruction": "grab the towel", "method": "RL"}, cfg)
+    assert f.action == "grasp" and f.object == "towel"

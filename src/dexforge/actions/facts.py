@@ -16,8 +16,12 @@ _NUM = r"(\d+(?:\.\d+)?)"
 _COUNT = {"two": 2, "three": 3, "four": 4, "five": 5}
 
 
-def classify_action(name: str, instruction: str, method: str = "RL") -> str:
-    """The atomic action of a stage from its name (``01_grasp_apple``) or instruction words."""
+def classify_action(name: str, instruction: str, method: str = "RL", *, strict: bool = False) -> str:
+    """The atomic action of a stage from its name (``01_grasp_apple``) or instruction words.
+
+    Nothing matching: ``strict`` raises a :class:`~dexforge.errors.ConfigError` naming the sentence and the
+    registered actions (a stage is never silently turned into another action); otherwise ``approach`` for a
+    motion-planning stage, ``grasp`` for an RL one."""
     from dexforge.actions import ACTIONS
 
     for tok in re.split(r"[_\W]+", name.lower()):
@@ -34,6 +38,12 @@ def classify_action(name: str, instruction: str, method: str = "RL") -> str:
                 best, pos, length = act, i, n
     if best is not None:
         return best
+    if strict:
+        from dexforge.errors import ConfigError
+
+        raise ConfigError(f"no registered action matches stage '{name}' ('{instruction}'); actions: "
+                          f"{', '.join(ACTIONS.names())} (add a module under dexforge/actions/ or rephrase the "
+                          "stage)", "stages.instruction")
     return "approach" if method == "motion_planning" else "grasp"
 
 
@@ -64,7 +74,7 @@ def describe_stage(stage, scene, *, sim=None) -> StageFacts:
     name, instr, success = str(st.get("name") or ""), str(st.get("instruction") or ""), str(st.get("success") or "")
     method = str(st.get("method") or "RL")
     names = [o.name for o in scene.objects]
-    act = classify_action(name, instr, method)
+    act = classify_action(name, instr, method, strict=True)
     spec = get_action(act)
     tgt = st.get("target") or {}
     obj = None
