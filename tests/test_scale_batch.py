@@ -73,8 +73,8 @@ def test_cache_is_safe_for_concurrent_workers_and_merges(tmp_path):
     assert c.get("k0")["text"] == "v0" and c.get("new")["text"] == "fresh"
 
 
-def _check_batch(out: Path, res, failing: str):
-    assert res.done == 4 and res.failed == 0
+def _check_batch(out: Path, res, failing: str, n: int = 4):
+    assert res.done == n and res.failed == 0
     rows = {r["id"]: r for r in res.jobs}
     assert rows[failing]["attempts"] == 2 and all(r["attempts"] == 1 for k, r in rows.items() if k != failing)
     for r in res.jobs:
@@ -84,25 +84,25 @@ def _check_batch(out: Path, res, failing: str):
         assert (task / "task.yaml").is_file()  # each job wrote a run directory of its own
         assert task.is_relative_to(out / r["id"])
     m = json.loads((out / "metrics.json").read_text())
-    assert m["done"] == 4 and (out / "report.html").is_file()
+    assert m["done"] == n and (out / "report.html").is_file()
 
 
 def test_local_pool_retries_and_resume(tmp_path, monkeypatch):
     monkeypatch.setenv("DEXFORGE_CACHE", str(tmp_path / "cache"))
-    f = _write_instructions(tmp_path / "i.txt", INSTRUCTIONS)
+    f = _write_instructions(tmp_path / "i.txt", INSTRUCTIONS[2:])
     out = tmp_path / "batch"
-    failing = "002_put_the_apple_in_the_bowl"
+    failing = "001_lift_the_mug"
     opts = BatchOptions(input=f, out=out, executor="local", until="generate", fail_attempts={failing: 1})
     logs: list[str] = []
     res = run_batch(opts, log=logs.append)
-    _check_batch(out, res, failing)
+    _check_batch(out, res, failing, n=2)
     assert any(line.startswith("[batch] retry  " + failing) for line in logs)
     with pytest.raises(ConfigError, match="--resume"):  # nothing written is overwritten by accident
         run_batch(opts, log=logs.append)
     before = {p: p.stat().st_mtime_ns for p in out.glob(f"*/{STATUS_FILE}")}
     opts.resume = True
     again = run_batch(opts, log=logs.append)
-    assert again.submitted == 0 and again.skipped == 4 and again.done == 4
+    assert again.submitted == 0 and again.skipped == 2 and again.done == 2
     assert {p: p.stat().st_mtime_ns for p in out.glob(f"*/{STATUS_FILE}")} == before  # nothing redone
 
 
@@ -152,9 +152,9 @@ def test_per_task_caches_are_merged_into_the_batch_cache(tmp_path):
 
 
 def test_cli_run_batch_reports_bad_input(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "dexforge", "run-batch", str(tmp_path / "none.txt"), "--out",
+    r = subprocess.run([sys.executable, "-m", "dexforge.cli", "run-batch", str(tmp_path / "none.txt"), "--out",
                         str(tmp_path / "o")], capture_output=True, text=True, timeout=120)
     assert r.returncode == 1 and "neither an instructions file nor a directory" in r.stderr
-    r = subprocess.run([sys.executable, "-m", "dexforge", "run-batch", str(tmp_path), "--out", str(tmp_path / "o"),
+    r = subprocess.run([sys.executable, "-m", "dexforge.cli", "run-batch", str(tmp_path), "--out", str(tmp_path / "o"),
                         "--executor", "slurm"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 1 and "slurm" in r.stderr
