@@ -125,6 +125,7 @@ class HandObject:
         self.joint_dadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in HAND_JOINTS])  # [16]
         self.joint_range = np.array([m.jnt_range[m.joint(j).id] for j in HAND_JOINTS])  # [16, 2]
         self.dof_cols = np.concatenate([np.arange(self.free_dadr, self.free_dadr + 6), self.joint_dadr])  # [22]
+        self._cols = slice(0, NX) if np.array_equal(self.dof_cols, np.arange(NX)) else self.dof_cols
         self.finger_joint_index = {f: np.array([HAND_JOINTS.index(j) for j in JOINTS_BY_FINGER[f]])
                                    for f in FINGER_ORDER}
         self.probe_geom = np.array([m.geom(f"{_PAD_PREFIX[f]}_probe").id for f in FINGER_ORDER])  # [4]
@@ -215,10 +216,10 @@ class HandObject:
 
     def x_jacobian(self, point: np.ndarray, body: int, rot_jr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(d point/dx [3, 22], d angle/dx [3, 22]) of a point fixed to ``body`` at the current state."""
-        jp = np.zeros((3, self.model.nv))
-        jr = np.zeros((3, self.model.nv))
+        jp = np.empty((3, self.model.nv))
+        jr = np.empty((3, self.model.nv))
         mujoco.mj_jac(self.model, self.data, jp, jr, point, body)
-        jp, jr = jp[:, self.dof_cols], jr[:, self.dof_cols]
+        jp, jr = jp[:, self._cols], jr[:, self._cols]  # a view when the hand's dofs come first (they do)
         jp[:, IX_ROT] = jp[:, IX_ROT] @ rot_jr
         jr[:, IX_ROT] = jr[:, IX_ROT] @ rot_jr
         return jp, jr

@@ -99,9 +99,14 @@ def _close_finger(h: HandObject, ref_pos, ref_quat, x: np.ndarray, f: str) -> No
     if f == "thumb":
         a[1] = b[1] = x[idx[1]]
 
-    def dist(s: float) -> float:
+    h.set_qpos(h.qpos(ref_pos, ref_quat, x), jacobians=False)
+    qadr = h.joint_qadr[h.finger_joint_index[f]]
+    d = h.data
+
+    def dist(s: float) -> float:  # only this finger's joints change: write them and redo kinematics
         x[idx] = a + s * (b - a)
-        h.set_qpos(h.qpos(ref_pos, ref_quat, x), jacobians=False)
+        d.qpos[qadr] = x[idx]
+        mujoco.mj_kinematics(h.model, d)
         return h.nearest(int(h.probe_geom[k]))[0] - h.pad_radius[k]
 
     grid = np.linspace(0.0, 1.0, SCAN_STEPS + 1)
