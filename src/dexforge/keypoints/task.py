@@ -27,6 +27,10 @@ from dexforge.keypoints.pose import keypoints_at_pose
 from dexforge.keypoints.proposal import KeypointSet
 from dexforge.utils.quat import quat_angle, quat_conj, quat_from_axis_angle, quat_mul, quat_rotate
 
+OBS_KEYPOINTS = 6
+"""Keypoint slots in the observation (an object has at most 6 extremity keypoints; fewer repeat the last), so
+every stage of one scenario has the same observation size and a policy can be reused across them."""
+
 
 @dataclass
 class TaskConfig:
@@ -151,8 +155,9 @@ class KeypointTask:
         if self.target_pose is not None:
             tp = np.broadcast_to(self.target_pose, (self.num_envs, 7))
             return np.concatenate([ee, pose, tp, tp[:, :3] - pose[:, :3]], 1).astype(np.float32)
-        kp = self.keypoints().reshape(self.num_envs, -1)
-        tg = np.broadcast_to(self.target_keypoints().reshape(1, -1), kp.shape)
+        pad = np.minimum(np.arange(OBS_KEYPOINTS), len(self.local) - 1)  # repeat the last keypoint
+        kp = self.keypoints()[:, pad].reshape(self.num_envs, -1)
+        tg = np.broadcast_to(self.target_keypoints()[pad].reshape(1, -1), kp.shape)
         return np.concatenate([ee, pose, kp, tg, tg - kp], 1).astype(np.float32)
 
     def _write(self, ids: np.ndarray, qpos_rows: dict[int, np.ndarray] | None = None, obj_pose=None) -> None:
