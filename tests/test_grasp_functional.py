@@ -30,7 +30,8 @@ def test_grasps_meet_the_constraints(grasps):
         assert g.metric >= cfg.l_min and g.metric <= 1 / 16
         assert g.activation_distance <= cfg.delta_dist < 0.01
         assert 0 <= g.activation_angle <= cfg.delta_angle_deg
-        assert np.all(np.abs(g.contact_dist) <= cfg.contact_tol + 1e-4)
+        assert np.all(g.contact_dist <= cfg.contact_tol + 1e-4)  # every pad capsule touches (or sinks < margin)
+        assert np.all(g.contact_dist >= -cfg.penetration_margin - 1e-4)
         assert g.max_penetration <= cfg.penetration_margin + 1e-4
         assert g.q.shape == (23,) and np.linalg.norm(g.q[3:7]) == pytest.approx(1.0)
         assert np.all(g.q[7:] >= h.joint_range[:, 0] - 1e-9) and np.all(g.q[7:] <= h.joint_range[:, 1] + 1e-9)

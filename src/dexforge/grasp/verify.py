@@ -1,6 +1,6 @@
 """Feasibility of a grasp checked in MuJoCo on the real collision geometry, independent of the optimizer's
-point-probe model: each finger's pad *capsule* must touch the object (``mj_geomDistance`` within
-``contact_tol``) and no hand geom may penetrate the object deeper than ``penetration_margin``
+point-probe model: each finger's pad *capsule* must touch the object (``mj_geomDistance`` at most
+``contact_tol``; a capsule end may sink into a convex surface, bounded by the depth check) and no hand geom may penetrate the object deeper than ``penetration_margin``
 (``mj_collision`` contact depths), with the hand placed at q next to the object at rest."""
 
 from __future__ import annotations
@@ -46,7 +46,8 @@ def verify_in_mujoco(h: HandObject, q: np.ndarray, *, contact_tol: float, penetr
         if h.geom_is_hand[c.geom1] != h.geom_is_hand[c.geom2]:
             n += 1
             depth = max(depth, -float(c.dist))
-    ok = bool(np.all(np.abs(pad) <= contact_tol + 1e-4) and depth <= penetration_margin + 1e-4)
+    # a pad touches when its capsule is within contact_tol of the surface or inside it (depth bounded below)
+    ok = bool(np.all(pad <= contact_tol + 1e-4) and depth <= penetration_margin + 1e-4)
     return Verification(ok=ok, pad_distance=pad, max_penetration=depth, contacts=n)
 
 
