@@ -105,3 +105,17 @@ def horizontal_offset(dest: Callable, obj: str) -> Callable[[object], np.ndarray
         return d
 
     return offset
+
+
+def object_box(name: str) -> Callable[[object], tuple[np.ndarray, np.ndarray]]:
+    """``sim -> (centre [N, 3], extents [N, 3])``: the world-aligned bounding box of object ``name`` per world."""
+    from dexforge.control.targets import geoms_aabb
+
+    def box(sim):
+        geoms = sim.layout.objects[name].geom_ids
+        lo_hi = [geoms_aabb(sim.model, sim.world_data(w), geoms) for w in range(sim.num_envs)]
+        lo = np.stack([b[0] for b in lo_hi])
+        hi = np.stack([b[1] for b in lo_hi])
+        return (lo + hi) / 2, hi - lo
+
+    return box

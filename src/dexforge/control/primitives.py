@@ -460,6 +460,67 @@ class Press(Primitive):
                                 self.start_palm[:, 3:])
 
 
+class Sweep(Primitive):
+    """Push a free object along the table with the fingertips: palm down, fingers pointing toward the
+    destination, the fingertips go above a point ``gap`` m behind the object (opposite its destination), down
+    to ``tip_height`` of the object's height, then the palm moves straight toward the destination by the
+    object's distance to it (the hand joints hold their start targets).
+
+    ``box_fn(sim) -> (centre [N, 3], extents [N, 3])``: the object's world bounding box; ``dest_fn(sim) ->
+    [N, 3]``: where its centre should go. Phases (fractions of ``steps``): ``0-0.35`` to above the behind
+    point, ``0.35-0.5`` down, ``0.5-1`` the push.
+    """
+
+    uses_arm = True
+
+    def __init__(self, sim, box_fn, dest_fn, cfg=None, *, steps: int = 180, gap: float = 0.03,
+                 clearance: float = 0.08, tip_height: float = 0.6):
+        super().__init__(sim, cfg)
+        self.box_fn, self.dest_fn = box_fn, dest_fn
+        self.steps, self.gap, self.clearance, self.tip_height = int(steps), float(gap), float(clearance), float(tip_height)
+        n = sim.num_envs
+        self.way = np.zeros((n, 3, 3))  # [N, 3 waypoints (above, behind, end), 3]
+        self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))  # [N, 4] palm orientation of the push
+
+    def _reset(self, ids):
+        from dexforge.control.targets import approach_frame
+        from dexforge.utils.quat import quat_to_mat
+
+        sim = self.sim
+        fdir, _ = finger_frame(sim)
+        psi = -np.arctan2(fdir[1], fdir[0])  # yaw of the palm frame that maps the fingers onto its x axis
+        rz = np.array([[np.cos(psi), -np.sin(psi), 0.0], [np.sin(psi), np.cos(psi), 0.0], [0.0, 0.0, 1.0]])
+        (obj, ext), dest = self.box_fn(sim), self.dest_fn(sim)  # [N, 3] x 3
+        tips = sim.fingertip_pos[:, 1:].mean(1)  # [N, 3] non-thumb fingertips
+        for w in np.asarray(ids, dtype=np.int64):
+            d = dest[w] - obj[w]
+            d[2] = 0.0
+            dist = float(np.linalg.norm(d))
+            dh = d / dist if dist > 1e-6 else np.array([1.0, 0.0, 0.0])
+            rot = approach_frame(np.array([0.0, 0.0, -1.0]), dh) @ rz  # palm down, fingers along dh
+            now = quat_to_mat(sim.palm_quat[w])
+            tip_local = now.T @ (tips[w] - sim.palm_pos[w])  # fingertips in the palm frame (posture held)
+            half = 0.5 * float(np.abs(dh) @ ext[w])  # half extent along the push
+            tip_goal = obj[w] - dh * (half + self.gap)
+            tip_goal[2] = obj[w, 2] + (self.tip_height - 0.5) * ext[w, 2]
+            behind = tip_goal - rot @ tip_local
+            self.way[w] = [behind + np.array([0.0, 0.0, self.clearance]), behind, behind + dh * (dist + self.gap)]
+            q = np.zeros(4)
+            mujoco.mju_mat2Quat(q, np.ascontiguousarray(rot).reshape(9))
+            self.quat[w] = q / np.linalg.norm(q)
+
+    def _targets(self):
+        u = np.clip((self.t + 1) / max(self.steps, 1), 0.0, 1.0)  # [N]
+        p0, q0 = self.start_palm[:, :3], self.start_palm[:, 3:]
+        a = np.clip(u / 0.35, 0.0, 1.0)[:, None]
+        b = np.clip((u - 0.35) / 0.15, 0.0, 1.0)[:, None]
+        c = np.clip((u - 0.5) / 0.5, 0.0, 1.0)[:, None]
+        above, behind, end = self.way[:, 0], self.way[:, 1], self.way[:, 2]
+        pos = np.where(c > 0, behind + c * (end - behind),
+                       np.where(b > 0, above + b * (behind - above), p0 + a * (above - p0)))
+        return self._palm_track(self.start_q.copy(), pos, _slerp(q0, self.quat, a[:, 0]))
+
+
 class Sequence(Primitive):
     """Primitives run one after another on a fixed time schedule (``steps`` each): the whole-task prior of the
     ``no_subgoal`` mode, which has no subgoal success to switch on."""
