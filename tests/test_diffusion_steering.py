@@ -24,14 +24,14 @@ from dexforge.diffusion.train import TrainConfig, train_all  # noqa: E402
 def released():
     """Four attempts that all lose the grip at 0.4 rad of hinge."""
     torch.set_num_threads(1)
-    v = DoorVariety(release_prob=1.0, release_range=(0.4, 0.4), overshoot_prob=0.0)
+    v = DoorVariety(release_prob=1.0, release_range=(0.4, 0.4), overshoot_prob=0.0, pause_prob=0.0)
     return collect_door_demos(n_episodes=4, seed=5, variety=v)
 
 
 @pytest.fixture(scope="module")
 def bundle(released):
     ds, _ = released
-    cfg = TrainConfig(horizon=8, dim=16, mults=(1, 2), diffusion_steps=20, steps=40, dyn_steps=200, batch=32,
+    cfg = TrainConfig(horizon=8, dim=16, mults=(1, 2), diffusion_steps=20, steps=20, dyn_steps=50, batch=32,
                       methods=("joint",), threads=1)
     return train_all(ds, cfg, log=lambda m: None)
 
@@ -42,14 +42,15 @@ def test_episode_plan_kinds_follow_probabilities():
     plans = [door_episode_plan(v, 1.57, 0.1, rng) for _ in range(400)]
     kinds = [k for k, _, _ in plans]
     assert 0.42 < kinds.count("release") / 400 < 0.58 and 0.18 < kinds.count("overshoot") / 400 < 0.32
-    for k, target, rel in plans:
+    for k, target, over in plans:
+        assert v.pull_speed[0] <= over["pull_speed"] <= v.pull_speed[1] and over["pause_prob"] == v.pause_prob
         if k == "release":
-            assert v.release_range[0] <= rel <= v.release_range[1] and abs(target - 1.57) <= 0.1
+            assert v.release_range[0] <= over["release_at"] <= v.release_range[1] and abs(target - 1.57) <= 0.1
         elif k == "overshoot":
-            assert v.overshoot_range[0] <= target <= v.overshoot_range[1] and rel is None
+            assert v.overshoot_range[0] <= target <= v.overshoot_range[1] and "release_at" not in over
         else:
-            assert abs(target - 1.57) <= 0.1 and rel is None
-    assert door_episode_plan(None, 1.57, 0.0, rng) == ("clean", 1.57, None)
+            assert abs(target - 1.57) <= 0.1 and "release_at" not in over
+    assert door_episode_plan(None, 1.57, 0.0, rng) == ("clean", 1.57, {})
 
 
 def test_goal_bands_golden():
@@ -120,7 +121,8 @@ def test_bench_door_quick_cli_tiny_and_resumes(tmp_path):
     torch.set_num_threads(1)
     out = tmp_path / "bench"
     args = ["diffuse", "bench", "door", "--quick", "--out", str(out), "--episodes", "3", "--steps", "4",
-            "--seeds", "1", "--max-steps", "6", "--horizon", "8", "--dim", "16", "--dyn-steps", "10", "--json"]
+            "--seeds", "1", "--max-steps", "6", "--horizon", "8", "--dim", "16", "--dyn-steps", "10",
+            "--dyn-noise", "3", "--json"]
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output
     rec = json.loads(r.stdout)
@@ -135,5 +137,16 @@ def test_bench_door_quick_cli_tiny_and_resumes(tmp_path):
     assert rec2["success_rate"] == rec["success_rate"]
     saved = json.loads((out / "bench.json").read_text())
     assert len(saved["cells"]) == 12  # no cell evaluated twice
+    assert (out / "demos" / "dyn_extra.npz").exists() and saved["train_stats"]["dyn_extra_transitions"] >= 3 * 6
     bad = CliRunner().invoke(app, ["diffuse", "bench", "pen", "--quick", "--out", str(tmp_path / "x")])
     assert bad.exit_code != 0
+
+
+def test_hesitation_pause_holds_the_door_where_it_is():
+    torch.set_num_threads(1)
+    v = DoorVariety(release_prob=0.0, overshoot_prob=0.0, pause_prob=1.0, pull_speed=(0.05, 0.05))
+    ds, _ = collect_door_demos(n_episodes=2, seed=5, variety=v, keep_failures=True, script={"pause_steps": (500, 500)})
+    held = ds.states[np.arange(2), ds.lengths, 28]  # [2] final hinge: a pause from the first pulling step on
+    free, _ = collect_door_demos(n_episodes=2, seed=5, keep_failures=True)  # same placements, no perturbation
+    opened = free.states[np.arange(2), free.lengths, 28]
+    assert np.all(held < 0.3) and np.all(opened > 1.0), (held, opened)

@@ -57,6 +57,8 @@ def register(app: typer.Typer) -> None:
               dim: int = typer.Option(32, help="U-Net base width"),
               batch: int = typer.Option(64, help="batch size"),
               prediction: str = typer.Option("sample", help="sample (x0) | epsilon"),
+              dyn_data: Path = typer.Option(None, help="extra transitions (npz) for the dynamics models only, "
+                                                       "e.g. demos/dyn_extra.npz from `diffuse bench door`"),
               methods: str = typer.Option("joint",
                                           help="models to train: joint (ours), state (Diffuser, Decision Diffuser), "
                                                "action (Diffusion Policy); e.g. joint,state,action for the baselines"),
@@ -72,7 +74,8 @@ def register(app: typer.Typer) -> None:
                           max_seconds=60.0 * max_minutes, methods=tuple(m for m in methods.split(",") if m))
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_json(out / "config.yaml", {"command": "diffuse train", "data": str(data), **cfg.__dict__})
-        bundle = train_all(ds, cfg, out=out, log=(lambda m: None) if json_out else typer.echo)
+        extra = TrajectoryDataset.load(dyn_data) if dyn_data else None
+        bundle = train_all(ds, cfg, out=out, log=(lambda m: None) if json_out else typer.echo, dyn_data=extra)
         atomic_write_json(out / "metrics.json", bundle["stats"])
         echo_json(bundle["stats"]) if json_out else typer.echo(f"saved {out / 'model.pt'}")
 
@@ -137,6 +140,8 @@ def register(app: typer.Typer) -> None:
                   max_steps: int = typer.Option(0, help="cap the episode length (0: 200; smoke tests only)"),
                   horizon: int = typer.Option(0, help="override the planning horizon H (0: 16)"),
                   dyn_steps: int = typer.Option(0, help="override the dynamics-model steps (0: 1500)"),
+                  dyn_noise: int = typer.Option(-1, help="override the noisy-action attempts for the dynamics "
+                                                         "models (-1: the preset's 60)"),
                   json_out: bool = typer.Option(False, "--json")):
         """Demos -> train -> evaluate on the six door goals; prints per method and goal ``success_rate``, per
         method ``unseen_avg`` (every goal but 90°) and ``control_hz``. Rerunning resumes."""
@@ -152,6 +157,8 @@ def register(app: typer.Typer) -> None:
         over = {"seeds": seeds, "tries": tries, "episodes": episodes, "steps": steps, "dim": dim,
                 "episode_steps": max_steps, "horizon": horizon, "dyn_steps": dyn_steps}
         cfg = dataclasses.replace(cfg, variety=variety, **{k: v for k, v in over.items() if v > 0})
+        if dyn_noise >= 0:
+            cfg = dataclasses.replace(cfg, dyn_noise_episodes=dyn_noise)
         if max_minutes >= 0:
             cfg = dataclasses.replace(cfg, max_minutes=max_minutes)
         if methods:

@@ -90,24 +90,30 @@ class DoorVariety:
     """Probability that an attempt pulls past 90°: its target is drawn from ``overshoot_range``."""
     overshoot_range: tuple[float, float] = (1.75, 2.0)
     """Targets (rad) of overshooting attempts."""
+    pause_prob: float = 0.015
+    """Every attempt: per pulling step, the probability of a hesitation pause (``DoorScriptConfig.pause_prob``)."""
+    pull_speed: tuple[float, float] = (0.03, 0.06)
+    """Every attempt: its pull speed (rad per step, ``DoorScriptConfig.pull_speed``), drawn uniformly."""
     opened: float = 0.2
     """A failed attempt is kept only if the hinge passed this angle (rad); attempts that never unlatched
     the door are dropped."""
 
 
 def door_episode_plan(variety: DoorVariety | None, goal: float, goal_jitter: float,
-                      rng: np.random.Generator) -> tuple[str, float, float | None]:
-    """(kind, target, release angle) of one attempt: ``clean`` (target ``goal`` ± ``goal_jitter``),
-    ``release`` (clean target, grip lost at a random angle) or ``overshoot``."""
+                      rng: np.random.Generator) -> tuple[str, float, dict]:
+    """(kind, target, script overrides) of one attempt: ``clean`` (target ``goal`` ± ``goal_jitter``),
+    ``release`` (clean target, grip lost at a random angle: ``release_at``) or ``overshoot``; with
+    ``variety`` every attempt also gets hesitation pauses and a random pull speed."""
     target = goal + float(rng.uniform(-goal_jitter, goal_jitter))
     if variety is None:
-        return "clean", target, None
+        return "clean", target, {}
     u = float(rng.random())
+    over = {"pause_prob": variety.pause_prob, "pull_speed": float(rng.uniform(*variety.pull_speed))}
     if u < variety.release_prob:
-        return "release", target, float(rng.uniform(*variety.release_range))
+        return "release", target, {**over, "release_at": float(rng.uniform(*variety.release_range))}
     if u < variety.release_prob + variety.overshoot_prob:
-        return "overshoot", float(rng.uniform(*variety.overshoot_range)), None
-    return "clean", target, None
+        return "overshoot", float(rng.uniform(*variety.overshoot_range)), over
+    return "clean", target, over
 
 
 def collect_door_demos(n_episodes: int = 40, goal: float = 1.57, noise: float = 0.0, seed: int = 0,
@@ -140,8 +146,8 @@ def collect_door_demos(n_episodes: int = 40, goal: float = 1.57, noise: float = 
     finals, errs, reach, kept_err, kinds, kept_final = [], [], [], [], [], []
     for ep in range(n_episodes):
         obs, _ = e.reset(seed=seed * 100_000 + ep)
-        kind, target, release = door_episode_plan(variety, goal, goal_jitter, rng)
-        cfg = DoorScriptConfig(goal=target, noise=noise, release_at=release, **(script or {}))
+        kind, target, over = door_episode_plan(variety, goal, goal_jitter, rng)
+        cfg = DoorScriptConfig(goal=target, noise=noise, **{**over, **(script or {})})
         pol = DoorScript(e, cfg, rng)
         states, actions, hinge = [obs_to_state("door", obs)], [], []
         for _ in range(episode_steps):
@@ -189,6 +195,22 @@ def collect_door_demos(n_episodes: int = 40, goal: float = 1.57, noise: float = 
         stats["kept_by_kind"] = {k: sum(1 for x, kp in kinds if x == k and kp) for k in ("clean", "release", "overshoot")}
         stats["kept_final_hinge_hist"] = door_goal_bands(kf)
     return ds, stats
+
+
+def collect_door_noise_transitions(n_episodes: int, seed: int = 500,
+                                   noises: tuple[float, ...] = (0.05, 0.1, 0.2)) -> TrajectoryDataset:
+    """Scripted door attempts with Gaussian action noise (std ``noises``, equal shares), every attempt kept.
+    Their transitions train only the dynamics models (``train_all(..., dyn_data=)``): measured, T trained on
+    the demonstrations alone predicts 0.010 rad of hinge motion per step on noisy-action transitions where the
+    door moves 0.0004 rad (its one-step error is then worse than "no change"); with these it is 0.0012."""
+    parts = []
+    for k, nz in enumerate(noises):
+        m = n_episodes // len(noises) + (1 if k < n_episodes % len(noises) else 0)
+        if m:
+            parts.append(collect_door_demos(m, seed=seed + k, noise=nz, keep_failures=True)[0])
+    S = [p.states[i, : p.lengths[i] + 1] for p in parts for i in range(len(p.lengths))]
+    A = [p.actions[i, : p.lengths[i]] for p in parts for i in range(len(p.lengths))]
+    return _pad(S, A, [len(a) for a in A], [False] * len(A), env="door", source="scripted+noise")
 
 
 DOOR_EVAL_GOALS = {"30": 0.5236, "50": 0.8727, "70": 1.2217, "90": 1.5708, "110": 1.9199, "close": 0.0}

@@ -42,6 +42,8 @@ class DoorBenchConfig:
     """Perturbed demonstrations kept with labels (``data.DoorVariety``); False: 90° reach-and-hold only."""
     demo_seed: int = 0
     """Seed of the demonstrator."""
+    dyn_noise_episodes: int = 60
+    """Extra attempts with action noise whose transitions train only the dynamics models (0: none)."""
     steps: int = 3000
     """Gradient steps per diffusion model (upper bound)."""
     dyn_steps: int = 1500
@@ -103,11 +105,18 @@ def bars(summary: dict) -> dict:
             "ours_hz_ge_10": hz["ours"] >= 10.0}
 
 
+def _stage_key(d: Path) -> dict | None:
+    import json
+
+    p = d / "stage.json"
+    return json.loads(p.read_text()) if p.exists() else None
+
+
 def run_door_bench(cfg: DoorBenchConfig, out: str | Path, log=print) -> dict:
     """Run (or resume) the benchmark under ``out``; returns the JSON record (also ``out/bench.json``)."""
     import torch
 
-    from dexforge.diffusion.data import TrajectoryDataset
+    from dexforge.diffusion.data import TrajectoryDataset, collect_door_noise_transitions
     from dexforge.diffusion.demos import collect_demos
     from dexforge.diffusion.envs import get_task
     from dexforge.diffusion.evaluate import evaluate
@@ -127,19 +136,26 @@ def run_door_bench(cfg: DoorBenchConfig, out: str | Path, log=print) -> dict:
         if old.get("config") == rec["config"]:
             rec["cells"], rec["stages_s"] = old.get("cells", []), old.get("stages_s", {})
     demo_dir = out / "demos"
-    if not (demo_dir / "demos.npz").exists():
+    demo_key = {"episodes": cfg.episodes, "variety": cfg.variety, "demo_seed": cfg.demo_seed,
+                "dyn_noise_episodes": cfg.dyn_noise_episodes}
+    train_key = {**demo_key, "steps": cfg.steps, "dyn_steps": cfg.dyn_steps, "max_minutes": cfg.max_minutes,
+                 "dim": cfg.dim, "horizon": cfg.horizon}
+    if not (demo_dir / "demos.npz").exists() or _stage_key(demo_dir) != demo_key:
         ts = time.time()
         log(f"demos: {cfg.episodes} scripted attempts (variety {cfg.variety})")
         ds, stats = collect_demos("door", cfg.episodes, seed=cfg.demo_seed, variety=cfg.variety)
         ds.save(demo_dir / "demos.npz")
+        if cfg.dyn_noise_episodes > 0:
+            collect_door_noise_transitions(cfg.dyn_noise_episodes).save(demo_dir / "dyn_extra.npz")
         atomic_write_json(demo_dir / "metrics.json", stats)
+        atomic_write_json(demo_dir / "stage.json", demo_key)
         rec["stages_s"]["demos"] = time.time() - ts
         log(f"demos: {len(ds.lengths)} kept ({time.time() - ts:.0f}s)")
     ds = TrajectoryDataset.load(demo_dir)
     run_dir = out / "run"
     kinds = tuple(dict.fromkeys(MODEL_OF[m] for m in cfg.methods))
     bundle = None
-    if (run_dir / "model.pt").exists():
+    if (run_dir / "model.pt").exists() and _stage_key(run_dir) == train_key:
         bundle = torch.load(run_dir / "model.pt", weights_only=False)
         if not all(k in bundle["models"] for k in kinds):
             bundle = None
@@ -147,8 +163,11 @@ def run_door_bench(cfg: DoorBenchConfig, out: str | Path, log=print) -> dict:
         ts = time.time()
         tc = TrainConfig(steps=cfg.steps, dyn_steps=cfg.dyn_steps, dim=cfg.dim, methods=kinds, horizon=cfg.horizon,
                          max_seconds=60.0 * cfg.max_minutes)
-        bundle = train_all(ds, tc, out=run_dir, log=log)
+        extra = demo_dir / "dyn_extra.npz"
+        bundle = train_all(ds, tc, out=run_dir, log=log,
+                           dyn_data=TrajectoryDataset.load(extra) if cfg.dyn_noise_episodes > 0 else None)
         atomic_write_json(run_dir / "metrics.json", bundle["stats"])
+        atomic_write_json(run_dir / "stage.json", train_key)
         rec["stages_s"]["train"] = time.time() - ts
     rec["train_stats"] = bundle["stats"]
     done = {(c["task"], c["method"]) for c in rec["cells"]}

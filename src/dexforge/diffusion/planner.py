@@ -49,6 +49,9 @@ class PlanConfig:
     rollout_steps: int = 0
     """Ours: when > 0, evaluate the energy on a learned-dynamics rollout of the first ``rollout_steps``
     planned actions from s_0 (instead of the planned states), so the goal term reaches the actions directly."""
+    guide_until: float = 1.0
+    """Fraction of the denoising steps, from the noisiest, that get the guidance update (1: all; 0.5: the
+    first half only, so the last steps let the net make states and actions consistent again)."""
     select_rollout: int = 0
     """Ours: when > 0, pick the candidate whose first ``select_rollout`` actions, rolled through the learned
     dynamics from s_0, score the lowest energy (what executing them is predicted to do), instead of the
@@ -128,6 +131,7 @@ class Planner:
         self.guidance_fn = guidance_fn
         self.params = int(sum(p.numel() for p in self.net.parameters()))
         self._sched = None
+        self.trace: list | None = None  # set to [] to record per-step guidance gradient / shift RMS per block
 
     @classmethod
     def from_run(cls, run: str | Path, method: str = "ours", **kw) -> Planner:
@@ -231,20 +235,28 @@ class Planner:
         x = inpaint(x)
         acp = sched.alphas_cumprod
         split = cfg.block_norm and self.kind == "joint"
-        for t in sched.timesteps:
+        n_guided = int(np.ceil(cfg.guide_until * len(sched.timesteps)))
+        for i, t in enumerate(sched.timesteps):
             out = self.net(x, t, cond)
             if use_goal and cfg.cfg_weight != 1.0:
                 out_u = self.net(x, t, cond_u)
                 out = out_u + cfg.cfg_weight * (out - out_u)
             ab = acp[int(t)].float()
             x0 = out if self.prediction == "sample" else (x - (1 - ab).sqrt() * out) / ab.sqrt()
-            if efn is not None:
+            if efn is not None and i < n_guided:
                 with torch.enable_grad():
                     for _ in range(cfg.guide_iters):
                         x0 = x0.detach().requires_grad_(True)
                         e = efn(self._split(x0), ctx).sum()
                         (g,) = torch.autograd.grad(e, x0)
-                        x0 = x0 - cfg.guide_scale * guidance_step(g, self.ad if split else 0)
+                        step = cfg.guide_scale * guidance_step(g, self.ad if split else 0)  # [B, H, D]
+                        if self.trace is not None and self.kind == "joint":
+                            ad = self.ad
+                            self.trace.append({"step": i, "grad_rms_actions": float(g[..., :ad].pow(2).mean().sqrt()),
+                                               "grad_rms_states": float(g[..., ad:].pow(2).mean().sqrt()),
+                                               "shift_rms_actions": float(step[..., :ad].pow(2).mean().sqrt()),
+                                               "shift_rms_states": float(step[..., ad:].pow(2).mean().sqrt())})
+                        x0 = x0 - step
             x0 = inpaint(torch.maximum(torch.minimum(x0.detach(), self.hi), self.lo))
             x = sched.step(x0, t, x).prev_sample
             x = inpaint(x)

@@ -57,6 +57,11 @@ class DoorScriptConfig:
     """Largest distance (rad) of the reference from the measured hinge angle."""
     hold_tol: float = 0.03
     """Hinge error (rad) counted as being at the goal."""
+    pause_prob: float = 0.0
+    """Perturbation "hesitation": per pulling step, the probability that the operator pauses (the hinge
+    reference stops where it is, the grip holds the door) for ``pause_steps`` steps."""
+    pause_steps: tuple[int, int] = (5, 25)
+    """Range of a pause's length (steps, drawn uniformly)."""
     release_at: float | None = None
     """Perturbation "grip loss": once pulling and the hinge passes this angle (rad), the hand opens and the
     arm stops where it is (targets = measured joints) for the rest of the episode; None: never."""
@@ -88,6 +93,7 @@ class DoorScript:
         self.phase = "reach"
         self.phase_t = 0  # steps spent in the current phase
         self.ref: float | None = None  # hinge reference angle of the pull
+        self.pause = 0  # steps left in the current hesitation pause
 
     # -- geometry ---------------------------------------------------------------------------------
     def _ik(self, target: np.ndarray, iters: int = 12) -> np.ndarray:
@@ -176,8 +182,13 @@ class DoorScript:
             grip = 1.0
             if self.ref is None:
                 self.ref = hinge
-            # reference angle: approaches the goal at most pull_speed per step, exponentially near it
-            self.ref = min(c.goal, self.ref + min(c.pull_speed, c.pull_gain * max(0.0, c.goal - self.ref)))
+            if self.phase == "pull" and self.pause == 0 and c.pause_prob > 0 and self.rng.random() < c.pause_prob:
+                self.pause = int(self.rng.integers(c.pause_steps[0], c.pause_steps[1] + 1))
+                self.ref = hinge  # hold the door where it is
+            if self.pause > 0:
+                self.pause -= 1
+            else:  # reference angle: approaches the goal at most pull_speed per step, exponentially near it
+                self.ref = min(c.goal, self.ref + min(c.pull_speed, c.pull_gain * max(0.0, c.goal - self.ref)))
             self.ref = float(np.clip(self.ref, hinge - c.pull_lead, hinge + c.pull_lead))
             target = self._handle_at(self.ref - hinge, 0.0) + off
         if target is not None:

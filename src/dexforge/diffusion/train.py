@@ -111,12 +111,14 @@ def _save(bundle: dict, out: str | Path) -> None:
     atomic_write_bytes(Path(out) / "model.pt", buf.getvalue())
 
 
-def _train_dynamics(ds: TrajectoryDataset, snorm: Normalizer, anorm: Normalizer, cfg: TrainConfig, rng, log, t0):
+def _train_dynamics(ds: TrajectoryDataset, snorm: Normalizer, anorm: Normalizer, cfg: TrainConfig, rng, log, t0,
+                    extra: TrajectoryDataset | None = None):
     s_t, a_t, s_n, a_raw = [], [], [], []
-    for i, n in enumerate(ds.lengths):
-        s_t.append(ds.states[i, :n])
-        a_raw.append(ds.actions[i, :n])
-        s_n.append(ds.states[i, 1 : n + 1])
+    for d in (ds,) if extra is None else (ds, extra):
+        for i, n in enumerate(d.lengths):
+            s_t.append(d.states[i, :n])
+            a_raw.append(d.actions[i, :n])
+            s_n.append(d.states[i, 1 : n + 1])
     s_t, s_n = (snorm.norm(torch.as_tensor(np.concatenate(x))) for x in (s_t, s_n))  # [T, S]
     a_raw = torch.as_tensor(np.concatenate(a_raw))  # [T, A] env units
     a_t = anorm.norm(a_raw)  # [T, A] normalized
@@ -138,9 +140,13 @@ def _train_dynamics(ds: TrajectoryDataset, snorm: Normalizer, anorm: Normalizer,
     return dyn, inv, ld, li
 
 
-def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = None, log=print) -> dict:
+def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = None, log=print,
+              dyn_data: TrajectoryDataset | None = None) -> dict:
     """Train every model on ``ds``; returns the bundle. With ``out``, ``out/model.pt`` is written after the
-    dynamics models and after each diffusion model (a usable checkpoint while later models train)."""
+    dynamics models and after each diffusion model (a usable checkpoint while later models train).
+    ``dyn_data``: extra transitions (e.g. demos with action noise) for the dynamics and inverse-dynamics
+    models only, so T is also right off the demonstrations' action manifold (the diffusion models never
+    see them)."""
     from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
     if cfg.prediction not in ("sample", "epsilon"):
@@ -160,7 +166,8 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
     G = torch.as_tensor(gdiff)  # [M, K]
     M, sd, ad = Sn.shape[0], ds.state_dim, ds.action_dim
     stats: dict = {"windows": int(M)}
-    dyn, inv, stats["dyn_loss"], stats["inv_loss"] = _train_dynamics(ds, snorm, anorm, cfg, rng, log, t0)
+    dyn, inv, stats["dyn_loss"], stats["inv_loss"] = _train_dynamics(ds, snorm, anorm, cfg, rng, log, t0, dyn_data)
+    stats["dyn_extra_transitions"] = int(dyn_data.lengths.sum()) if dyn_data is not None else 0
 
     flat = snorm.norm(torch.as_tensor(ds.states.reshape(-1, sd)))
     aflat = anorm.norm(torch.as_tensor(ds.actions.reshape(-1, ad)))
