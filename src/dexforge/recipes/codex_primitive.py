@@ -66,6 +66,8 @@ class GMAConfig:
     actuate_steps: int = 20
     actuate_close: float = 0.6
     """Extra closing (rad) of the activation finger's flexion joints to actuate."""
+    max_lead: float = 0.08
+    """rad: arm targets stay within this of the measured joints (anti-windup of the palm tracking)."""
     grasp_residual: float = 0.5
     """rad per unit action on the grasp joints (paper: 0.5)."""
     pose_residual_pos: float = 0.02
@@ -242,7 +244,10 @@ class GraspMoveActuate:
         sim = self.sim
         ids = np.arange(sim.num_envs)
         t = sim.robot_qpos_target.copy()
-        t[:, self.arm] = self.ctrl.arm_step(ids, pos, quat, t[:, self.arm])
+        q = sim.robot_qpos[:, self.arm]
+        step = self.ctrl.arm_step(ids, pos, quat, t[:, self.arm])
+        # anti-windup: a palm blocked by contact must not run its targets away from the measured joints
+        t[:, self.arm] = np.clip(step, q - self.cfg.max_lead, q + self.cfg.max_lead)
         t[:, self.hand] = hand
         sim.set_joint_targets(t)
         sim.step()
