@@ -2,8 +2,8 @@
 
 Both backends step the same worlds with the same actions; Warp computes in float32, the C backend in
 float64, so trajectories agree to float32 rounding until contacts start and then drift by the solver's
-sensitivity. Tolerances (measured on this machine, see ``docs/sim_warp.md``) are about 3x the largest
-error seen. The first run on a machine compiles Warp's kernels into ``~/.cache/warp`` (minutes on a
+sensitivity. Tolerances are 5-25x the largest error measured on this machine (the measured values are in
+``docs/sim_warp.md``). The first run on a machine compiles Warp's kernels into ``~/.cache/warp`` (minutes on a
 2-core CPU); later runs load them.
 """
 
@@ -18,7 +18,7 @@ pytest.importorskip("mujoco_warp", reason="the warp extra is missing: pip instal
 from dexforge.scene.config import ObjectConfig, RandomizationConfig, SceneConfig  # noqa: E402
 from dexforge.sim.batch import BatchSim  # noqa: E402
 from dexforge.sim.control import ControlSpec  # noqa: E402
-from dexforge.sim.warp_backend import WarpBatch, WarpUnsupportedError  # noqa: E402
+from dexforge.sim.warp_backend import WarpBatch, WarpCapacityError, WarpUnsupportedError  # noqa: E402
 
 N = 2
 DOOR_STEPS = 100
@@ -104,10 +104,10 @@ def test_door_trajectory_matches_c_backend(door_run):
     assert worst["contact_c"] > 10.0 and worst["contact_w"] > 10.0  # the hand does push on the door
     assert worst["robot_qpos"] < 0.03  # rad
     assert worst["fingertip_pos"] < 0.005  # m
-    assert worst["joint/hinge"] < 0.01 and worst["joint/latch"] < 0.01  # rad
+    assert worst["joint/hinge"] < 2e-3 and worst["joint/latch"] < 2e-3  # rad
     touching = [e for e in errs if e["contact_c"] > 0.0]
     mean_err = np.mean([e["contact_force"] for e in touching])
-    assert mean_err < 0.1 * np.mean([e["contact_c"] for e in touching])  # N; single impact steps differ more
+    assert mean_err < 0.05 * np.mean([e["contact_c"] for e in touching])  # N; single impact steps differ more
     assert np.allclose(c.time, w.time, atol=1e-4)  # Warp's time is float32
 
 
@@ -138,9 +138,9 @@ def test_cube_trajectory_with_freezing_and_mode_switch_matches_c_backend():
     assert frozen_drift > 1e-3  # the arm moved once the mode freed it...
     worst_frozen = max(e["robot_qpos"] for e in errs[:half])
     worst = {k: max(e[k] for e in errs) for k in errs[0]}
-    assert worst_frozen < 1e-3
-    assert worst["robot_qpos"] < 1e-3  # rad
-    assert worst["object_pos"] < 1e-4  # m (drop, impact, rest on the table)
+    assert worst_frozen < 2e-4
+    assert worst["robot_qpos"] < 2e-4  # rad
+    assert worst["object_pos"] < 2e-5  # m (drop, impact, rest on the table)
     assert worst["object_quat"] < 1e-4
     assert abs(c.object_pos("cube")[0, 0] - c.object_pos("cube")[1, 0]) > 1e-3  # worlds differ (pose noise)
 
@@ -172,6 +172,13 @@ def test_unsupported_features_raise_naming_the_feature():
     with pytest.raises(WarpUnsupportedError, match="subset of worlds"):
         b.step(ids=[0])
     assert b.expand("geom_friction").shape == (2, model.ngeom, 3)
+    import mujoco_warp as mjw
+
+    b.d.overflow.numpy()[1] = int(mjw.OverflowType.NEFC)  # what mujoco-warp sets when njmax is too small
+    with pytest.raises(WarpCapacityError, match=r"overflow \(NEFC\) in 1 world\(s\), e.g. world 1"):
+        b._check_overflow()
+    b.d.overflow.numpy()[1] = int(mjw.OverflowType.ITERATIONS)  # a solver iteration limit is not an error
+    b._check_overflow()
 
 
 def test_unknown_backend_and_device_are_config_errors():

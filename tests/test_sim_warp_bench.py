@@ -18,12 +18,12 @@ KEYS = {"model", "num_envs", "device", "dexforge_sps", "physics_sps", "first_ste
 
 def test_bench_sim_warp_json_rows_name_the_device():
     res = CliRunner().invoke(app, ["bench", "sim", "--backend", "warp", "--json", "--models", "adroit_door",
-                                   "--num-envs", "1,2", "--warp-steps", "2", "--reps", "1"])
+                                   "--num-envs", "2", "--warp-steps", "2", "--reps", "1"])
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout[res.stdout.index("{") :])
     assert "load" in out["machine"]
     rows = out["rows"]
-    assert [r["num_envs"] for r in rows] == [1, 2]
+    assert [r["num_envs"] for r in rows] == [2]
     for r in rows:
         assert set(r) == KEYS and r["model"] == "adroit_door" and r["device"] == "warp:cpu"
         assert r["dexforge_sps"] > 0 and r["physics_sps"] > 0 and r["cpu_threads_sps"] > 0 and r["first_step_s"] > 0

@@ -22,7 +22,8 @@ outputs (site_xpos, xpos, xquat, sensordata, ...) are read-only arrays refreshed
 Per-world model fields (``expand``) are Warp's batched model arrays (leading dimension N); the constants
 ``set_const`` derives from them are batched with them. Features Warp lacks raise
 :class:`WarpUnsupportedError` naming the feature; a contact or constraint buffer overflow raises
-:class:`WarpCapacityError` instead of dropping contacts.
+:class:`WarpCapacityError` instead of dropping contacts, and a non-finite state raises
+:class:`WarpSimulationError` naming the worlds.
 """
 
 from __future__ import annotations
@@ -87,6 +88,10 @@ class WarpUnsupportedError(ConfigError):
 
 class WarpCapacityError(DexforgeError, RuntimeError):
     """A Warp contact/constraint buffer overflowed in some worlds (contacts would be dropped)."""
+
+
+class WarpSimulationError(DexforgeError, RuntimeError):
+    """Some worlds' state became non-finite (where the C backend reports a simulation error)."""
 
 
 def _mjw():
@@ -294,6 +299,12 @@ class WarpBatch:
             self._stages(stage)
         self._check_overflow()
         self._download_state()
+        bad = np.flatnonzero(~np.isfinite(self.state).all(axis=1))
+        if len(bad):
+            raise WarpSimulationError(
+                f"MuJoCo Warp produced non-finite state in {len(bad)} world(s), e.g. world {bad[0]} (unstable "
+                "physics: lower the timestep or the gains); reset those worlds before stepping again"
+            )
         self._download_outputs()
 
     def advance(self, nstep: int) -> float:
