@@ -107,12 +107,19 @@ class FunctionalGrasp:
     attempts: int
     """Attempts spent on this grasp (1 = first try)."""
     q: np.ndarray
-    """Hand pose and joints [23]: position [3], quaternion [4] (w, x, y, z), 16 joints (HAND_JOINTS order);
-    the object sits at the origin in its rest pose."""
+    """Hand pose and joints [23]: position [3] and quaternion [4] (w, x, y, z) of the LEAP ``leap_base``
+    body (the published hand base, the arm-flange mount of ``franka_leap``) in the object frame (the
+    object at the origin in its rest pose), then the 16 joints in ``leap.HAND_JOINTS`` order."""
     contact_dist: np.ndarray = field(default_factory=lambda: np.zeros(4))
     """Pad-to-surface distance per finger [4] (FINGER_ORDER), m."""
     max_penetration: float = 0.0
     """Deepest hand/object penetration found by MuJoCo's collision at q, m (>= 0)."""
+
+    def joints_by_name(self) -> dict[str, float]:
+        """The 16 hand joints keyed by their LEAP names (``if_mcp`` ...), as the robot registry names them."""
+        from dexforge.assets.robots.leap import HAND_JOINTS
+
+        return {j: float(v) for j, v in zip(HAND_JOINTS, self.q[7:], strict=True)}
 
     def summary(self) -> dict:
         """The JSON fields of ``dexforge codex grasp --json``."""
