@@ -2,11 +2,13 @@
 
     python bench/bench_families.py [--families lift,open] [--robots ur10e_shadow,franka_leap]
                                    [--out runs/families] [--timeout 1500] [--json bench/families.json]
-                                   [--docs docs/generation.md] [--run-arg=--timesteps=8000 ...]
+                                   [--docs docs/generation.md] [--marker families-bench]
+                                   [--run-arg=--timesteps=8000 ...] [--redo]
 
 Every (family, robot) runs ``dexforge run "<instruction>" --robot R --out OUT/<family>__<robot> --json`` in a
-subprocess at ``nice -n 5`` with a wall-clock ``--timeout``, one at a time, on the run's default budget unless
-``--run-arg`` says otherwise. The instructions are held out: none is one of the three reference tasks (open
+subprocess at ``nice -n 5`` with a wall-clock ``--timeout`` and ``--resume`` (a timed-out row re-run with
+``--redo`` continues where it stopped), one at a time, on the run's default budget unless ``--run-arg`` says
+otherwise (the row's ``budget`` column says which). The instructions are held out: none is one of the three reference tasks (open
 the cabinet door, pick up the bottle, apple in the bowl). Each row records the success rate on the run's
 held-out randomized evaluation worlds, the env steps (training + evaluation), the wall time, the load
 average before and after, whether the generated ``task.yaml`` names the instruction's object, and the error
@@ -38,7 +40,6 @@ FAMILIES: dict[str, tuple[str, str]] = {
     "push": ("push the toy car to the bowl", "toy_car"),
 }
 ROBOTS = ("ur10e_shadow", "franka_leap")
-BEGIN, END = "<!-- families-bench:begin -->", "<!-- families-bench:end -->"
 
 
 def _load() -> str:
@@ -59,8 +60,9 @@ def run_one(family: str, robot: str, out: Path, timeout: float, run_args: list[s
     instruction, word = FAMILIES[family]
     run_dir = out / f"{family}__{robot}"
     cmd = ["nice", "-n", "5", sys.executable, "-m", "dexforge.cli", "run", instruction, "--robot", robot,
-           "--out", str(run_dir), "--json", *run_args]
-    row = {"family": family, "robot": robot, "instruction": instruction, "load_before": _load()}
+           "--out", str(run_dir), "--json", "--resume", *run_args]  # a timed-out row continues on --redo
+    row = {"family": family, "robot": robot, "instruction": instruction, "budget": " ".join(run_args) or "default",
+           "load_before": _load()}
     t0 = time.perf_counter()
     try:
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env={**os.environ, "MUJOCO_GL": "egl"})
@@ -93,24 +95,26 @@ def run_one(family: str, robot: str, out: Path, timeout: float, run_args: list[s
 
 
 def table(rows: list[dict]) -> str:
-    head = "| family | instruction | robot | success | env steps | wall | load (1/5/15 min, before) | task.yaml names the object | stopped |\n"
-    head += "|---|---|---|---|---|---|---|---|---|\n"
+    head = ("| family | instruction | robot | budget | success | env steps | wall | load before (1/5/15 min) | "
+            "task.yaml names the object | stopped |\n|---|---|---|---|---|---|---|---|---|---|\n")
     lines = []
     for r in rows:
         sr = "-" if r.get("success_rate") is None else f"{r['success_rate']:.2f} ({r.get('episodes', '?')} worlds)"
         steps = "-" if r.get("env_steps") is None else f"{r['env_steps']:,}"
         wall = f"{r['wall_s'] / 60:.1f} min"
         err = (r.get("error") or "").replace("|", "/")[:160]
-        lines.append(f"| {r['family']} | {r['instruction']} | {r['robot']} | {sr} | {steps} | {wall} | "
-                     f"{r['load_before']} | {r.get('task_names_object')} | {err} |")
+        load = " / ".join(f"{float(v):.1f}" for v in str(r["load_before"]).split())
+        lines.append(f"| {r['family']} | {r['instruction']} | {r['robot']} | {r.get('budget', 'default')} | {sr} | "
+                     f"{steps} | {wall} | {load} | {r.get('task_names_object')} | {err} |")
     return head + "\n".join(lines) + "\n"
 
 
-def write_docs(path: Path, rows: list[dict]) -> None:
+def write_docs(path: Path, rows: list[dict], marker: str) -> None:
+    begin, end = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
     text = path.read_text(encoding="utf-8")
-    if BEGIN not in text or END not in text:
+    if begin not in text or end not in text:
         return
-    i, j = text.index(BEGIN) + len(BEGIN), text.index(END)
+    i, j = text.index(begin) + len(begin), text.index(end)
     new = text[:i] + "\n" + table(rows) + text[j:]
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(new, encoding="utf-8")
@@ -125,6 +129,7 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=1500.0, help="Wall-clock seconds per run.")
     ap.add_argument("--json", type=Path, default=Path("bench/families.json"))
     ap.add_argument("--docs", type=Path, default=Path("docs/generation.md"))
+    ap.add_argument("--marker", default="families-bench", help="The table goes between <!-- MARKER:begin/end -->.")
     ap.add_argument("--redo", action="store_true", help="Re-run rows already in --json.")
     ap.add_argument("--run-arg", action="append", default=[], help="Extra argument for `dexforge run` (repeat).")
     a = ap.parse_args(argv)
@@ -149,7 +154,7 @@ def main(argv=None) -> int:
             tmp = a.json.with_name(f".{a.json.name}.tmp")
             tmp.write_text(json.dumps(doc, indent=2) + "\n")
             os.replace(tmp, a.json)
-            write_docs(a.docs, ordered)
+            write_docs(a.docs, ordered, a.marker)
     ordered = [rows[k] for k in sorted(rows, key=lambda k: (list(FAMILIES).index(k[0]), k[1]))]
     print(json.dumps({"rows": ordered}, indent=2))
     return 0
