@@ -52,15 +52,15 @@ def diversity(grasps) -> dict:
     }
 
 
-def run_object(object_id: str, num: int, seed: int, algorithm: str) -> tuple[dict, list]:
+def run_object(object_id: str, num: int, seed: int, algorithm: str, table: bool = False) -> tuple[dict, list]:
     from dexforge.grasp import GraspConfig, synthesize
 
     t0 = time.perf_counter()
-    grasps = synthesize(object_id, num=num, seed=seed, config=GraspConfig(algorithm=algorithm))
+    grasps = synthesize(object_id, num=num, seed=seed, config=GraspConfig(algorithm=algorithm, table=table))
     wall = time.perf_counter() - t0
     ok = [g for g in grasps if g.feasible]
     row = {
-        "object": object_id, "algorithm": algorithm, "num": num, "feasible": len(ok),
+        "object": object_id, "algorithm": algorithm, "table": table, "num": num, "feasible": len(ok),
         "seconds_median": _pct([g.seconds for g in ok], 50), "seconds_p90": _pct([g.seconds for g in ok], 90),
         "cpu_seconds_median": _pct([g.cpu_seconds for g in ok], 50),
         "cpu_seconds_p90": _pct([g.cpu_seconds for g in ok], 90),
@@ -91,6 +91,7 @@ def main() -> None:
     ap.add_argument("--solvers", default="LD_SLSQP,LD_MMA,LN_COBYLA", help="solver comparison ('' to skip)")
     ap.add_argument("--solver-objects", default="functional/spray_bottle,functional/flashlight")
     ap.add_argument("--solver-num", type=int, default=5)
+    ap.add_argument("--table", action="store_true", help="main table with the support plane z = 0 as an obstacle")
     ap.add_argument("--renders", default=None, help="directory for one PNG per grasp of the main table")
     ap.add_argument("--out", default=None, help="also write the JSON here (atomic)")
     args = ap.parse_args()
@@ -98,7 +99,7 @@ def main() -> None:
     load_start = _load()
     rows, solver_rows = [], []
     for oid in [o for o in args.objects.split(",") if o]:
-        row, grasps = run_object(oid, args.num, args.seed, args.algorithm)
+        row, grasps = run_object(oid, args.num, args.seed, args.algorithm, args.table)
         row["load"] = _load()
         rows.append(row)
         print(f"[grasp] {oid}: {row['feasible']}/{args.num} feasible, median {row['seconds_median']} s "

@@ -90,6 +90,24 @@ def test_problem_gradients_match_finite_differences():
             assert np.allclose(np.asarray(v[gk])[..., i], fd, atol=2e-4), (k, i)
 
 
+def test_table_option_keeps_the_hand_above_the_support_plane():
+    import mujoco
+
+    from dexforge.grasp.hand import TABLE_GEOM
+
+    (g,) = synthesize("functional/hot_glue_gun", num=1, seed=0, config=GraspConfig(table=True))
+    assert g.feasible and g.table
+    h = hand_object("functional/hot_glue_gun", True)
+    d = mujoco.MjData(h.model)
+    d.qpos[h.free_qadr:h.free_qadr + 7] = g.q[:7]
+    d.qpos[h.joint_qadr] = g.q[7:]
+    mujoco.mj_forward(h.model, d)
+    table = h.model.geom(TABLE_GEOM).id
+    assert table not in h.object_geoms  # an obstacle, never a contact surface
+    depth = [-c.dist for c in d.contact[:d.ncon] if table in (c.geom1, c.geom2)]
+    assert max(depth, default=0.0) <= GraspConfig().penetration_margin + 1e-4
+
+
 def test_bad_requests_raise():
     with pytest.raises(ValueError, match="d_act"):
         synthesize(OBJ, [0, 0, 0.2], [0, 0, 0], num=1)

@@ -32,6 +32,7 @@ def _add_grasp(group: typer.Typer) -> None:
                                   "default: the object's annotated activation site."),
         d_act: str = typer.Option(None, "--d-act", help="Press direction x,y,z; default: the actuation_dir site."),
         algorithm: str = typer.Option("LD_SLSQP", "--algorithm", help="nlopt algorithm: LD_SLSQP | LD_MMA | LN_COBYLA."),
+        table: bool = typer.Option(False, "--table", help="Keep the hand above the plane z = 0 the object stands on."),
         out: Path = typer.Option(None, "--out", help="Write grasps.json and one PNG per grasp here."),
         json_out: bool = typer.Option(False, "--json", help='Print {"object", "grasps": [...]} as JSON.'),
     ) -> None:
@@ -43,7 +44,7 @@ def _add_grasp(group: typer.Typer) -> None:
             fail(f"--algorithm must be one of {', '.join(ALGORITHMS)}, got '{algorithm}'")
         pa, da = _vec3(p_act, "--p-act"), _vec3(d_act, "--d-act")
         try:
-            grasps = synthesize(object_id, pa, da, num=num, seed=seed, config=GraspConfig(algorithm=algorithm))
+            grasps = synthesize(object_id, pa, da, num=num, seed=seed, config=GraspConfig(algorithm=algorithm, table=table))
         except ValueError as exc:
             fail(str(exc))
         result = {"object": object_id, "grasps": [g.summary() for g in grasps]}
@@ -54,6 +55,7 @@ def _add_grasp(group: typer.Typer) -> None:
             out.mkdir(parents=True, exist_ok=True)
             pngs = render_grasps(grasps, out, p_act=pa)
             atomic_write_json(out / "grasps.json", {"object": object_id, "seed": seed, "algorithm": algorithm,
+                                                    "table": table,
                                                     "grasps": [g.to_dict() for g in grasps],
                                                     "renders": [p.name for p in pngs]})
             result["renders"] = [str(p) for p in pngs]

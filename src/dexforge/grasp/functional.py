@@ -79,6 +79,8 @@ class GraspConfig:
     3 % in this many evaluations before any feasible point."""
     max_attempts: int = 30
     """Attempts (resampled q0) per requested grasp before giving up on it."""
+    table: bool = False
+    """Keep the hand above the support plane z = 0 the object stands on (an obstacle, not a contact)."""
     pos_bound: float = 0.05
     """Hand translation box around the IK sample, m."""
     rot_bound: float = 0.6
@@ -114,6 +116,8 @@ class FunctionalGrasp:
     """Pad-to-surface distance per finger [4] (FINGER_ORDER), m."""
     max_penetration: float = 0.0
     """Deepest hand/object penetration found by MuJoCo's collision at q, m (>= 0)."""
+    table: bool = False
+    """Synthesized with the support plane z = 0 as an obstacle."""
 
     def joints_by_name(self) -> dict[str, float]:
         """The 16 hand joints keyed by their LEAP names (``if_mcp`` ...), as the robot registry names them."""
@@ -377,7 +381,7 @@ def _finish(h: HandObject, prob: _Problem, x: np.ndarray, feasible: bool, second
     return FunctionalGrasp(object_id=h.object_id, finger=prob.s.finger, feasible=ok, metric=max(v["l"], 0.0),
                            ferrari_canny=fc, activation_distance=v["act_dist"], activation_angle=ang,
                            seconds=seconds[0], cpu_seconds=seconds[1], attempts=attempts, q=q, contact_dist=check.pad_distance,
-                           max_penetration=check.max_penetration)
+                           max_penetration=check.max_penetration, table=h.table)
 
 
 def activation_site(object_id: str) -> tuple[np.ndarray, np.ndarray]:
@@ -412,7 +416,7 @@ def synthesize(object_id: str, p_act=None, d_act=None, *, num: int = 1, seed: in
         raise ValueError(f"finger '{finger}' not in {FINGER_ORDER}")
     if num < 1:
         raise ValueError(f"num must be >= 1, got {num}")
-    h = hand_object(object_id)
+    h = hand_object(object_id, cfg.table)
     if p_act is None or d_act is None:
         p0, d0 = activation_site(object_id)
         p_act = p0 if p_act is None else p_act

@@ -10,7 +10,7 @@ rest pose. Geometry queries use MuJoCo's own collision code on the object's coll
   outward surface normal; the normal's derivative (the distance field's Hessian) is a central difference
   of the normal over the nearest geom.
 * **penetration** — ``mj_collision`` with a 4 mm margin: signed distances of every hand geom against the
-  object and against the links of the *other* fingers (palm/finger and same-finger overlaps are part of
+  object (and the support plane z = 0 when ``table=True``) and against the links of the *other* fingers (palm/finger and same-finger overlaps are part of
   the LEAP model's simplified shapes and are ignored).
 
 The decision vector is ``x = (dp [3], dr [3], joints [16])``: hand translation (world, m) and rotation
@@ -39,6 +39,7 @@ FINGER_ORDER = ("thumb", "index", "middle", "ring")
 _PAD_PREFIX = {"thumb": "th", "index": "if", "middle": "mf", "ring": "rf"}
 OBJ_PREFIX = "obj/"
 FREE_JOINT = "hand_free"
+TABLE_GEOM = "support_plane"
 NX = 22
 """Decision-vector length: 3 translation + 3 rotation + 16 joints."""
 IX_POS = slice(0, 3)
@@ -90,11 +91,13 @@ class HandObject:
 
     Args:
         object_id: a registry id (``functional/spray_bottle``); its collision geoms are the surface.
+        table: add the support plane z = 0 the object stands on as an obstacle (never a contact surface).
     """
 
-    def __init__(self, object_id: str):
+    def __init__(self, object_id: str, table: bool = False):
         asset = get_object(object_id)
         self.object_id = object_id
+        self.table = bool(table)
         self.info: ObjectInfo = asset.resolved_info(BuildRequest())
         spec = to_spec(leap_part())
         spec.body(ROOT_BODY).add_freejoint(name=FREE_JOINT)
@@ -108,6 +111,9 @@ class HandObject:
                 pos=g.pos.tolist(), contype=0, conaffinity=0, group=5, rgba=[1, 0, 0, 0])
         frame = spec.worldbody.add_frame(pos=[0, 0, 0])
         spec.attach(asset.build(BuildRequest()), prefix=OBJ_PREFIX, frame=frame)
+        if table:
+            spec.worldbody.add_geom(name=TABLE_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1, 1, 0.01],
+                                    rgba=[0.6, 0.55, 0.5, 1])
         spec.option.gravity = [0, 0, 0]
         self.model = m = spec.compile()
         self.data = mujoco.MjData(m)
@@ -136,7 +142,10 @@ class HandObject:
         geom_hand = is_hand_body[m.geom_bodyid]
         collides = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
         self.hand_geoms = np.flatnonzero(geom_hand & collides)  # [H]
-        self.object_geoms = np.flatnonzero(~geom_hand & collides)  # [G]
+        is_table = np.zeros(m.ngeom, dtype=bool)
+        if self.table:
+            is_table[m.geom(TABLE_GEOM).id] = True
+        self.object_geoms = np.flatnonzero(~geom_hand & collides & ~is_table)  # [G] the contact surface
         if self.object_geoms.size == 0:
             raise AssetError(f"object '{self.object_id}' has no collision geoms")
         self.geom_is_hand = geom_hand
@@ -326,10 +335,10 @@ class HandObject:
         return gd
 
 
-@lru_cache(maxsize=8)
-def hand_object(object_id: str) -> HandObject:
+@lru_cache(maxsize=16)
+def hand_object(object_id: str, table: bool = False) -> HandObject:
     """The cached model for one object (one per process; not thread-safe: one ``MjData`` inside)."""
-    return HandObject(object_id)
+    return HandObject(object_id, table)
 
 
 __all__ = ["FINGER_ORDER", "HandObject", "NX", "hand_object", "so3_exp", "so3_right_jacobian"]

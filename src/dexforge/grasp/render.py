@@ -23,7 +23,7 @@ def render_grasps(grasps: list[FunctionalGrasp], out_dir: str | os.PathLike, *, 
 
     if not grasps:
         return []
-    h = hand_object(grasps[0].object_id)
+    h = hand_object(grasps[0].object_id, grasps[0].table)
     m = h.model
     if width > m.vis.global_.offwidth or height > m.vis.global_.offheight:
         raise ValueError(f"{width}x{height} exceeds the offscreen buffer {m.vis.global_.offwidth}x"
