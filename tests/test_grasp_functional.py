@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from dexforge.grasp import GraspConfig, activation_site, synthesize
-from dexforge.grasp.functional import _Problem
 from dexforge.grasp.hand import FINGER_ORDER, hand_object
 from dexforge.grasp.init import sample_initial
+from dexforge.grasp.optimize import GraspProblem
 from dexforge.grasp.verify import verify_in_mujoco
 
 OBJ = "functional/air_duster"
@@ -66,7 +66,7 @@ def test_initial_sample_places_the_activation_pad():
     s1 = sample_initial(h, p, d, np.random.default_rng(7), finger="index", candidates=4)
     s2 = sample_initial(h, p, d, np.random.default_rng(7), finger="index", candidates=4)
     assert np.array_equal(s1.x0, s2.x0) and np.array_equal(s1.ref_pos, s2.ref_pos)  # deterministic per seed
-    prob = _Problem(h, s1, p, d, GraspConfig())
+    prob = GraspProblem(h, s1, p, d, GraspConfig())
     v = prob.eval(s1.x0)
     assert v["act_dist"] < 1e-3  # closed-form IK: the pad touches p_act ...
     assert v["act_cos"] > 0.999  # ... facing along d_act
@@ -77,7 +77,7 @@ def test_problem_gradients_match_finite_differences():
     h = hand_object(OBJ)
     p, d = activation_site(OBJ)
     s = sample_initial(h, p, d, np.random.default_rng(0), finger="thumb", candidates=2)
-    prob = _Problem(h, s, p, d, GraspConfig())
+    prob = GraspProblem(h, s, p, d, GraspConfig())
     x = s.x0 + np.r_[np.full(3, 0.002), np.full(3, 0.03), np.full(16, 0.03)]
     v = {k: np.copy(val) for k, val in prob.eval(x).items() if k != "contacts"}
     for i in (0, 4, 9, 20):

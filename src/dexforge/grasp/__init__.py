@@ -1,5 +1,6 @@
 """Grasp synthesis (CoDex item 2): force-closure metrics (:mod:`.metric`), the hand/object model
-(:mod:`.hand`), IK initial samples (:mod:`.init`), nlopt functional grasp optimization
+(:mod:`.hand`), IK initial samples (:mod:`.init`), one optimization attempt — settle and nlopt
+(:mod:`.optimize`), tolerances (:mod:`.config`), the synthesis loop and its result type
 (:mod:`.functional`), MuJoCo verification (:mod:`.verify`) and renders (:mod:`.render`).
 
 Entry point: ``synthesize(object_id, p_act, d_act, num=K, seed=...) -> list[FunctionalGrasp]``.

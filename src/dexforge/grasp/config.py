@@ -1,0 +1,56 @@
+"""Tolerances and budgets of functional grasp synthesis (:class:`GraspConfig`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from dexforge.grasp.metric import DEFAULT_MU, DEFAULT_NS
+
+ALGORITHMS = ("LD_SLSQP", "LD_MMA", "LN_COBYLA")
+"""nlopt algorithms the synthesizer accepts (measured against each other in ``bench/bench_grasp.py``)."""
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """Tolerances and budgets of the functional grasp optimization."""
+
+    l_min: float = 1e-3
+    """Minimum min-weight metric (l* <= 1/16 for 4 contacts x 4 cone edges)."""
+    delta_dist: float = 0.006
+    """Activation contact to p_act, m (the bar is 1 cm)."""
+    delta_angle_deg: float = 20.0
+    """Pad facing direction to d_act, degrees."""
+    contact_tol: float = 1.5e-3
+    """|pad distance| accepted as touching, m."""
+    penetration_margin: float = 2e-3
+    """Deepest accepted hand/object (and hand/hand) penetration, m."""
+    mu: float = DEFAULT_MU
+    """Friction coefficient of the metric's cones."""
+    ns: int = DEFAULT_NS
+    """Edges per friction cone."""
+    algorithm: str = "LD_SLSQP"
+    """nlopt algorithm (one of :data:`ALGORITHMS`)."""
+    max_evals: int = 60
+    """Objective evaluations per attempt."""
+    ik_candidates: int = 12
+    """(pre-shape, roll) candidates the IK sampler solves per attempt (the best one is kept)."""
+    settle_iters: int = 25
+    """Damped-least-squares iterations that project the IK sample onto the constraints before nlopt."""
+    settle_reject: float = 0.005
+    """Resample without running nlopt when the settled sample still violates a constraint by more (m)."""
+    polish_evals: int = 10
+    """Evaluations nlopt may spend raising l* after its first feasible point."""
+    stall_evals: int = 15
+    """Abandon an attempt whose merit (violation / contact_tol + l* shortfall / l_min) has not improved by
+    3 % in this many evaluations before any feasible point."""
+    max_attempts: int = 30
+    """Attempts (resampled q0) per requested grasp before giving up on it."""
+    table: bool = False
+    """Keep the hand above the support plane z = 0 the object stands on (an obstacle, not a contact)."""
+    pos_bound: float = 0.05
+    """Hand translation box around the IK sample, m."""
+    rot_bound: float = 0.6
+    """Hand rotation-vector box around the IK sample, rad."""
+
+
+__all__ = ["ALGORITHMS", "GraspConfig"]
