@@ -188,3 +188,27 @@ def test_unknown_backend_and_device_are_config_errors():
         BatchSim.adroit_door(1, backend="jax")
     with pytest.raises(ConfigError, match="no Warp device 'cuda:7'"):
         WarpBatch(mujoco.MjModel.from_xml_string(_PGS.replace('solver="PGS"', "")), 1, device="cuda:7")
+
+
+def test_ee_delta_control_and_scale_randomization_match_c_backend():
+    cfg = SceneConfig(
+        name="warp_parity_ee",
+        robot={"name": "franka_leap"},
+        objects=[ObjectConfig(name="cube", asset="primitive/box", size=[0.05, 0.05, 0.05], pos=(0.0, 0.0, 0.01))],
+        randomization=RandomizationConfig(scale={"low": 0.7, "high": 1.3}, restitution={"low": 0.1, "high": 0.5},
+                                          com=0.005),
+    )
+    control = ControlSpec(mode="both", action_type="ee_delta")
+    c, w = (BatchSim.from_scene(cfg, N, nthread=1, control=control, backend=b) for b in ("cpu", "warp"))
+    g = w.layout.objects["cube"].geom_ids
+    size = w.batch.expand("geom_size")[:, g]  # [N, G, 3] per-world cube size
+    assert np.array_equal(c.batch.expand("geom_size")[:, g], size) and not np.allclose(size[0], size[1])
+    actions = np.random.default_rng(0).uniform(-1, 1, (8, N, c.action_dim))
+    ee0 = w.ee_pose.copy()
+    for a in actions:
+        c.step(a)
+        w.step(a)
+    assert np.abs(w.ee_pose[:, :3] - ee0[:, :3]).max() > 0.01  # the IK moved the palm
+    assert np.abs(c.ee_pose - w.ee_pose).max() < 1e-5 and np.abs(c.robot_qpos - w.robot_qpos).max() < 1e-5
+    assert np.abs(c.object_pos("cube") - w.object_pos("cube")).max() < 1e-5  # differently sized cubes settle alike
+    assert np.allclose(w.batch.get_model(1).geom_size[g], size[1])  # world_data's model carries world 1's size
