@@ -111,6 +111,8 @@ def test_table_option_keeps_the_hand_above_the_support_plane():
 def test_bad_requests_raise():
     with pytest.raises(ValueError, match="d_act"):
         synthesize(OBJ, [0, 0, 0.2], [0, 0, 0], num=1)
+    with pytest.raises(ValueError, match="p_act .* cm from the surface"):
+        synthesize(OBJ, [0.3, 0, 0.1], [0, 0, -1], num=1)
     with pytest.raises(ValueError, match="algorithm"):
         synthesize(OBJ, num=1, config=GraspConfig(algorithm="GN_ISRES"))
     with pytest.raises(ValueError, match="finger"):

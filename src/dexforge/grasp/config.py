@@ -45,6 +45,8 @@ class GraspConfig:
     3 % in this many evaluations before any feasible point."""
     max_attempts: int = 30
     """Attempts (resampled q0) per requested grasp before giving up on it."""
+    max_p_act_offset: float = 0.01
+    """Largest accepted distance (m) of ``p_act`` from the object surface (a grounding error beyond)."""
     table: bool = False
     """Keep the hand above the support plane z = 0 the object stands on (an obstacle, not a contact)."""
     pos_bound: float = 0.05

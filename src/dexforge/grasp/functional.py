@@ -141,6 +141,12 @@ def synthesize(object_id: str, p_act=None, d_act=None, *, num: int = 1, seed: in
     if not np.isfinite(nd) or nd < 1e-9:
         raise ValueError(f"d_act must be a non-zero direction, got {d_act.tolist()}")
     d_act = d_act / nd
+    if not np.all(np.isfinite(p_act)):
+        raise ValueError(f"p_act must be finite, got {p_act.tolist()}")
+    off = h.point_distance(p_act)
+    if abs(off) > cfg.max_p_act_offset:
+        raise ValueError(f"p_act {np.round(p_act, 4).tolist()} is {100 * off:.1f} cm from the surface of "
+                         f"'{object_id}' (object frame; accepted: {100 * cfg.max_p_act_offset:.1f} cm)")
     rng = np.random.default_rng(seed)
     out: list[FunctionalGrasp] = []
     for _ in range(num):

@@ -247,6 +247,17 @@ class HandObject:
                 best, best_pt, best_g = dist, ft[3:].copy(), int(g)
         return best + PROBE_RADIUS, best_pt, best_g
 
+    def point_distance(self, point: np.ndarray) -> float:
+        """Signed distance (m) of a world point to the object surface (negative inside)."""
+        probe = int(self.probe_geom[0])
+        gx = self.data.geom_xpos[probe]
+        saved = gx.copy()
+        gx[:] = point
+        try:
+            return self.nearest(probe)[0]
+        finally:
+            gx[:] = saved
+
     @staticmethod
     def _normal_at(centre: np.ndarray, point: np.ndarray, dist: float) -> np.ndarray:
         v = centre - point

@@ -65,18 +65,11 @@ def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
 
 def surface_normal(h: HandObject, point: np.ndarray, step: float = 1e-3) -> np.ndarray:
     """Outward unit normal of the object surface near ``point`` [3]: central difference of the distance."""
-    probe = int(h.probe_geom[0])
-    gx = h.data.geom_xpos[probe]
-    saved = gx.copy()
     grad = np.zeros(3)
     for a in range(3):
-        vals = []
-        for sgn in (1.0, -1.0):
-            gx[:] = point
-            gx[a] += sgn * step
-            vals.append(h.nearest(probe)[0])
-        grad[a] = (vals[0] - vals[1]) / (2 * step)
-    gx[:] = saved
+        e = np.zeros(3)
+        e[a] = step
+        grad[a] = (h.point_distance(point + e) - h.point_distance(point - e)) / (2 * step)
     return grad / max(np.linalg.norm(grad), 1e-12)
 
 
