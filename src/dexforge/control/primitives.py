@@ -568,6 +568,10 @@ with their tips; 0.6 tipped the bottle, docs/policy.md)."""
 FREE_GAP = -0.02
 """Free objects: metres between the object's surface (half its extent along the palm normal) and the palm
 site (negative: the palm ends against the object, so finger forces push it onto the palm, not away)."""
+FREE_MIN_PALM_Z = 0.06
+"""Metres above the table top under which a top-down grasp pose of a free object is raised: on objects lower
+than ~7 cm (a 5 cm block) the pose put the palm at 4 cm, the thumb and fingertips pressed on the table and the
+final line stalled 20 degrees off the goal orientation (approach 0/8 on ``ur10e_shadow``; at 6 cm 2/2, exact)."""
 FREE_GAP_TOP = -0.01
 """:data:`FREE_GAP` of top grasps (palm normal within 45 deg of vertical): -0.02 pressed the apple enough to
 fail the approach (0/8 in the bench)."""
@@ -676,6 +680,9 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
     grip = rot @ np.array([fdir[0] * reach, fdir[1] * reach, depth])
     pos = centre - grip - standoff * rot[:, 2]
     pos = pos - shift * rot[:, 0]
+    if target.get("handle") in (None, False) and rot[2, 2] < -0.7:  # top-down on a free object: table clearance
+        floor = float(getattr(sim.scene, "table_top_z", 0.0)) + FREE_MIN_PALM_Z + standoff * float(-rot[2, 2])
+        pos[2] = max(pos[2], floor)
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, rot.reshape(9))
     return pos, q / np.linalg.norm(q)
