@@ -11,6 +11,7 @@ from dexforge.grasp.metric import (
     ferrari_canny,
     min_weight_lp,
     min_weight_metric,
+    min_weight_metric_batch,
     primitive_wrenches,
 )
 
@@ -147,6 +148,16 @@ def test_batched_wrenches_match_single():
     assert Wb.shape == (5, 6, 16)
     for i in range(5):
         assert np.allclose(Wb[i], primitive_wrenches(p[i], n[i]))
+
+
+def test_batch_metric_matches_single_sets():
+    sets = [GOLDEN[k] for k in sorted(GOLDEN)]
+    p = np.stack([s[0] for s in sets] + [np.array([[0.05, 0, 0], [-0.05, 0, 0], [0.02, 0, 0], [-0.02, 0, 0]])])
+    n = np.stack([_unit(s[1]) for s in sets] + [_unit([[-1.0, 0, 0], [1, 0, 0], [-1, 0, 0], [1, 0, 0]])])
+    vals = min_weight_metric_batch(p, n, rho=0.05)
+    assert vals.shape == (4,)
+    assert np.allclose(vals[:3], [s[2] for s in sets], atol=1e-9)
+    assert vals[3] == 0.0  # four collinear contacts: rank < 6
 
 
 def test_bad_inputs_raise():

@@ -286,6 +286,18 @@ def min_weight_metric(points, normals, *, center=None, rho: float = 1.0, mu: flo
     return max(min_weight_lp(W).value, 0.0)
 
 
+def min_weight_metric_batch(points, normals, *, center=None, rho: float = 1.0, mu: float = DEFAULT_MU,
+                            ns: int = DEFAULT_NS) -> np.ndarray:
+    """:func:`min_weight_metric` of B contact sets. points, normals [B, nc, 3] -> [B].
+
+    The wrench matrices and the rank test are one vectorized computation; the LPs are solved per set."""
+    W = primitive_wrenches(points, normals, center=center, rho=rho, mu=mu, ns=ns)  # [B, 6, m]
+    if W.ndim != 3:
+        raise ValueError(f"points and normals must be [B, nc, 3]; got {np.shape(points)}")
+    full = np.linalg.matrix_rank(W, tol=RANK_TOL) == 6  # [B]
+    return np.array([max(min_weight_lp(w).value, 0.0) if ok else 0.0 for w, ok in zip(W, full, strict=True)])
+
+
 def ferrari_canny(points, normals, *, center=None, rho: float = 1.0, mu: float = DEFAULT_MU,
                   ns: int = DEFAULT_NS) -> float:
     """L2 Ferrari–Canny epsilon of one contact set (0 when not in force closure or degenerate)."""
@@ -305,4 +317,4 @@ def ferrari_canny(points, normals, *, center=None, rho: float = 1.0, mu: float =
 
 __all__ = ["DEFAULT_MU", "DEFAULT_NS", "LSTAR_INFEASIBLE", "MinWeightResult", "cone_edges", "cone_edges_jacobian",
            "cross3", "ferrari_canny", "skew",
-           "min_weight_lp", "min_weight_metric", "primitive_wrenches", "tangent_frames"]
+           "min_weight_lp", "min_weight_metric", "min_weight_metric_batch", "primitive_wrenches", "tangent_frames"]
