@@ -212,3 +212,17 @@ def test_ee_delta_control_and_scale_randomization_match_c_backend():
     assert np.abs(c.ee_pose - w.ee_pose).max() < 1e-5 and np.abs(c.robot_qpos - w.robot_qpos).max() < 1e-5
     assert np.abs(c.object_pos("cube") - w.object_pos("cube")).max() < 1e-5  # differently sized cubes settle alike
     assert np.allclose(w.batch.get_model(1).geom_size[g], size[1])  # world_data's model carries world 1's size
+
+
+def test_host_reset_follows_mj_reset_data_per_world_keyframes():
+    xml = """<mujoco><worldbody><body><joint type="slide"/><geom size=".1"/></body></worldbody>
+    <keyframe><key qpos="0.5" qvel="1"/></keyframe></mujoco>"""
+    b = WarpBatch(mujoco.MjModel.from_xml_string(xml), 3, device="cpu")
+    q, v = b.bind("qpos"), b.bind("qvel")  # live views of b.state
+    b.reset(keyframe=[0, -1, 0])
+    assert q.ravel().tolist() == [0.5, 0.0, 0.5] and v.ravel().tolist() == [1.0, 0.0, 1.0]
+    b.reset(ids=[1], keyframe=0)
+    assert q.ravel().tolist() == [0.5, 0.5, 0.5]
+    b.reset()
+    assert q.ravel().tolist() == [0.0, 0.0, 0.0]
+    assert b.get_data(2).qpos[0] == 0.0 and b.state.shape == (3, mujoco.mj_stateSize(b.model, mujoco.mjtState.mjSTATE_INTEGRATION))

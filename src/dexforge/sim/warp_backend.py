@@ -349,17 +349,19 @@ class WarpBatch:
             self._mjw.set_const(self.m, self.d)
 
     def reset(self, ids=None, keyframe: Any = -1, stage: int = _NONE) -> None:
-        """Reset worlds ``ids`` to the model defaults or keyframe ``keyframe`` on the host (``mj_resetData``)."""
+        """Reset worlds ``ids`` to the model defaults (-1) or a keyframe (one for all, or one per world) on the
+        host, as ``mj_resetData`` / ``mj_resetDataKeyframe``; ``stage`` then runs :meth:`forward` on them."""
         rows = np.arange(self.nsim) if ids is None else np.asarray(ids, dtype=np.int64)
-        key = int(np.asarray(keyframe).ravel()[0]) if np.size(keyframe) else -1
+        keys = np.broadcast_to(np.asarray(keyframe, dtype=np.int64).ravel(), (len(rows),))  # [n]
         d = self._data0
-        if key >= 0:
-            mujoco.mj_resetDataKeyframe(self.model, d, key)
-        else:
-            mujoco.mj_resetData(self.model, d)
-        row = np.zeros(self.nstate)
-        mujoco.mj_getState(self.model, d, row, _INTEGRATION)
-        self.state[rows] = row
+        for key in np.unique(keys):
+            if key >= 0:
+                mujoco.mj_resetDataKeyframe(self.model, d, int(key))
+            else:
+                mujoco.mj_resetData(self.model, d)
+            row = np.zeros(self.nstate)  # [nstate]
+            mujoco.mj_getState(self.model, d, row, _INTEGRATION)
+            self.state[rows[keys == key]] = row
         if stage != _NONE:
             self.forward(rows, stage)
 
