@@ -24,7 +24,8 @@ N = 2
 DOOR_STEPS = 100
 """Control steps (500 physics steps at frame skip 5); the hand reaches the door after about 30."""
 CUBE_STEPS = 50
-"""Control steps (300 physics steps at 120 Hz / 20 Hz): the cube drops 1 cm and settles; the hand moves."""
+"""Control steps (300 physics steps at 120 Hz / 20 Hz): the cube drops 1 cm and settles; the hand moves; world 0
+is reset (new draws) 10 steps before the end."""
 
 
 DOOR_RANDOM = RandomizationConfig(mass={"low": 0.5, "high": 2.0}, friction={"low": 0.8, "high": 1.2})
@@ -63,13 +64,18 @@ def _errors(c: BatchSim, w: BatchSim) -> dict[str, float]:
     return {k: float(v) for k, v in err.items()}
 
 
-def run_pair(c: BatchSim, w: BatchSim, actions: np.ndarray, switch: dict[int, str] | None = None) -> list[dict]:
-    """Step both with ``actions`` [T, N, A]; ``switch``: step -> control mode set before that step."""
+def run_pair(c: BatchSim, w: BatchSim, actions: np.ndarray, switch: dict[int, str] | None = None,
+             resets: dict[int, list[int]] | None = None) -> list[dict]:
+    """Step both with ``actions`` [T, N, A]; ``switch``: step -> control mode set before that step;
+    ``resets``: step -> worlds reset (with fresh randomization draws) before that step."""
     out = []
     for t, a in enumerate(actions):
         if switch and t in switch:
             c.set_control_mode(switch[t])
             w.set_control_mode(switch[t])
+        if resets and t in resets:
+            c.reset(resets[t])
+            w.reset(resets[t])
         c.step(a[:, : c.action_dim])
         w.step(a[:, : w.action_dim])
         e = _errors(c, w)
@@ -132,8 +138,9 @@ def test_cube_trajectory_with_freezing_and_mode_switch_matches_c_backend():
     arm = c.layout.groups["arm"]
     q0 = w.robot_qpos[:, arm].copy()
     actions = 0.5 * np.random.default_rng(1).uniform(-1, 1, (CUBE_STEPS, N, c.layout.num_joints))
-    errs = run_pair(c, w, actions, switch={CUBE_STEPS // 2: "both"})
+    errs = run_pair(c, w, actions, switch={CUBE_STEPS // 2: "both"}, resets={CUBE_STEPS - 10: [0]})
     half = CUBE_STEPS // 2
+    assert w.episode_step.tolist() == [10, CUBE_STEPS]  # world 0 was reset 10 steps before the end
     frozen_drift = np.abs(w.robot_qpos[:, arm] - q0).max()
     assert frozen_drift > 1e-3  # the arm moved once the mode freed it...
     worst_frozen = max(e["robot_qpos"] for e in errs[:half])
