@@ -16,7 +16,7 @@ def test_iker_run_writes_metrics_program_and_report(tmp_path):
     scene = SCENARIOS["book_push"].config(1)
     save_scene(scene, tmp_path / "scene.yaml")
     out = tmp_path / "run"
-    r = CliRunner().invoke(app, ["iker", "run", "push the green book to the edge of the table", "--scene",
+    r = CliRunner().invoke(app, ["iker", "run", "push the red book to the edge of the table", "--scene",
                                  str(tmp_path / "scene.yaml"), "--out", str(out), "--train-steps", "128",
                                  "--num-envs", "4", "--eval-envs", "2", "--max-stages", "1", "--json"])
     assert r.exit_code == 0, r.output
@@ -25,10 +25,10 @@ def test_iker_run_writes_metrics_program_and_report(tmp_path):
     assert len(m["episodes"]) == 2
     ep = m["episodes"][0]
     assert set(ep) == {"success", "mean_keypoint_distance", "final_object_poses"}
-    assert len(ep["final_object_poses"]["green_book"]) == 7 and ep["mean_keypoint_distance"] > 0
+    assert len(ep["final_object_poses"]["red_book"]) == 7 and ep["mean_keypoint_distance"] > 0
     assert m["success_rate"] == np.mean([e["success"] for e in m["episodes"]])
     st = m["stages"][0]
-    assert st["object"] == "green_book" and st["grasp"] is False and st["env_steps"] >= 128
+    assert st["object"] == "red_book" and st["grasp"] is False and st["env_steps"] >= 128
     code = (out / "stage_1" / "program.py").read_text()
     assert "def get_interaction_data" in code and "grasp_mode = False" in code
     assert (out / "stage_1" / "overlay.png").stat().st_size > 1000
@@ -37,7 +37,7 @@ def test_iker_run_writes_metrics_program_and_report(tmp_path):
 
 def test_iker_run_rejects_unknown_robot_and_mode(tmp_path):
     save_scene(SCENARIOS["book_push"].config(1), tmp_path / "s.yaml")
-    base = ["iker", "run", "push the green book to the edge of the table", "--scene", str(tmp_path / "s.yaml"),
+    base = ["iker", "run", "push the red book to the edge of the table", "--scene", str(tmp_path / "s.yaml"),
             "--out", str(tmp_path / "o")]
     r = CliRunner().invoke(app, [*base, "--robot", "r2d2"])
     assert r.exit_code == 1 and "r2d2" in r.output

@@ -54,9 +54,8 @@ def register(app: typer.Typer) -> None:
 
     @sub.command("bench")
     def bench(out: Path = typer.Option(Path("runs/iker_bench"), "--out", help="bench directory (resumable)"),
-              full: bool = typer.Option(False, "--full", help="every configuration from scratch, 30k PPO steps per "
-                                                              "stage (default: 20k for the first configuration, "
-                                                              "4k more per later one, reusing its policy)"),
+              full: bool = typer.Option(False, "--full", help="150k PPO env steps per policy (default 60k); one "
+                                                              "policy per scenario, mode and moved object"),
               configs: int = typer.Option(10, help="configurations per scenario"),
               train_steps: int = typer.Option(0, help="override PPO env steps per stage"),
               no_chain: bool = typer.Option(False, "--no-chain"),
@@ -69,8 +68,8 @@ def register(app: typer.Typer) -> None:
         from dexforge.fm.client import client_for_run
         from dexforge.recipes.iker_bench import BenchConfig, run_bench
 
-        steps = train_steps or (30_000 if full else 20_000)
-        cfg = BenchConfig(configs=configs, train_steps=steps, reuse_steps=0 if full else 4_000, chain=not no_chain)
+        steps = train_steps or (150_000 if full else 60_000)
+        cfg = BenchConfig(configs=configs, train_steps=steps, chain=not no_chain)
         rows = run_bench(out, client_for_run(out, llm), cfg, progress=lambda s: print(s, file=sys.stderr))
         if json_out:
             echo_json(rows)

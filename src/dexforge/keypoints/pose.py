@@ -52,5 +52,8 @@ def target_pose_from_keypoints(pose7: np.ndarray, cur: np.ndarray, tgt: np.ndarr
 
 
 def keypoints_at_pose(local: np.ndarray, pose7: np.ndarray) -> np.ndarray:
-    """World keypoints [k, 3] of body-frame ``local`` [k, 3] at ``pose7``."""
-    return pose7[:3] + local @ quat_to_mat(pose7[3:7]).T
+    """World keypoints of body-frame ``local`` [k, 3] at ``pose7`` [7] -> [k, 3] (or [N, 7] -> [N, k, 3])."""
+    p = np.asarray(pose7, dtype=float)
+    if p.ndim == 1:
+        return p[:3] + local @ quat_to_mat(p[3:7]).T
+    return p[:, None, :3] + np.einsum("kj,nij->nki", local, quat_to_mat(p[:, 3:7]))

@@ -10,6 +10,7 @@ workspace. A failure goes back to the model with the error and the previous code
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,7 +20,16 @@ import dexforge.keypoints.responders  # noqa: F401  (registers the offline respo
 from dexforge.errors import ConfigError
 from dexforge.fm.parsing import ask_code
 from dexforge.keypoints.pose import pose7_to_rpy6, rpy6_to_pose7
-from dexforge.sandbox import SandboxRejection, check_program, compile_program
+from dexforge.sandbox import (
+    NUMPY_ONLY,
+    SandboxRejection,
+    check_program,
+    checks,
+    compile_program,
+    synthetic,
+    trial_run,
+    validate_source,
+)
 
 WORKSPACE = ((-0.4, 0.6), (-0.65, 0.65), (-0.02, 0.6))
 """(x, y, z) bounds (m) every target must lie in: the table top around the robot."""
@@ -132,10 +142,11 @@ def ask_pose_program(client, instruction: str, kp: dict[str, np.ndarray], owners
     holder: dict[str, Any] = {}
 
     def validate(code: str) -> None:
+        # static allow-list, then a trial run in the limited subprocess on the real labelled poses
+        validate_source(code, required={"get_final_poses": 1}, allowed_modules=NUMPY_ONLY)
+        trial_run(code, "get_final_poses", functools.partial(synthetic.pose_inputs, poses6),
+                  check=functools.partial(checks.check_pose, original=poses6), allowed_modules=NUMPY_ONLY)
         fn = compile_program(code, "pose")
-        chk = check_program(code, "pose")
-        if not chk.accepted:
-            raise SandboxRejection(chk.reason, stage=chk.stage)
         result = fn({k: v.copy() for k, v in poses6.items()})
         if not (isinstance(result, tuple) and len(result) == 3):
             raise SandboxRejection("get_final_poses must return (object_to_interact, grasp_mode, object_poses)")

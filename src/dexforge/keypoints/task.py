@@ -92,7 +92,12 @@ class KeypointTask:
 
     def __init__(self, scene, kps: KeypointSet, obj: str, ids: list[str], targets: np.ndarray, grasp: bool,
                  cfg: TaskConfig | None = None, *, target_pose: np.ndarray | None = None, seed: int = 0,
-                 auto_reset: bool = True):
+                 auto_reset: bool = True, starts: list[dict[str, np.ndarray]] | None = None):
+        """``targets`` [k, 3] (or [C, k, 3] for C configurations), ``target_pose`` [7] or [C, 7] (pose mode).
+
+        ``starts``: C dicts of free-object start poses [7]; world w plays configuration ``w % C`` (one policy
+        trained over several start/end configurations of the same objects). None: the scene's own poses.
+        """
         from dexforge.control.ik import BatchedDeltaPoseIK
         from dexforge.sim.batch import BatchSim
 
@@ -104,8 +109,18 @@ class KeypointTask:
         self.num_envs, self.max_episode_length, self.num_actions = cfg.num_envs, cfg.episode_steps, 6
         self.obj, self.grasp, self.auto_reset = obj, bool(grasp), auto_reset
         self.local = kps.local[kps.index(ids)]  # [k, 3] mover keypoints, body frame
-        self.target = np.asarray(targets, dtype=float)  # [k, 3]
-        self.target_pose = None if target_pose is None else np.asarray(target_pose, float)  # [7]
+        tg = np.asarray(targets, dtype=float)
+        tg = tg[None] if tg.ndim == 2 else tg  # [C, k, 3]
+        self.num_configs = len(tg)
+        self.config_of = np.arange(self.num_envs) % self.num_configs  # [N] configuration of each world
+        self.target = tg[self.config_of]  # [N, k, 3]
+        self.target_pose = None
+        if target_pose is not None:
+            tp = np.asarray(target_pose, float)
+            self.target_pose = (tp[None] if tp.ndim == 1 else tp)[self.config_of]  # [N, 7]
+        self.starts = starts
+        if starts is not None and len(starts) != self.num_configs:
+            raise ValueError(f"{len(starts)} start configurations for {self.num_configs} target sets")
         a, b = np.unravel_index(np.argmax(np.linalg.norm(self.local[:, None] - self.local[None], axis=-1)),
                                 (len(self.local),) * 2)
         self.centre_local = (self.local[a] + self.local[b]) / 2  # [3]
@@ -148,16 +163,16 @@ class KeypointTask:
 
     def distance(self) -> np.ndarray:
         """Mean keypoint distance to the targets (m). [N]"""
-        return R.alignment(self.keypoints(), self.target_keypoints()[None])
+        return R.alignment(self.keypoints(), self.target_keypoints())
 
     def _obs(self) -> np.ndarray:
         ee, pose = self.sim.ee_pose, self.sim.object_pose(self.obj)
         if self.target_pose is not None:
-            tp = np.broadcast_to(self.target_pose, (self.num_envs, 7))
+            tp = self.target_pose
             return np.concatenate([ee, pose, tp, tp[:, :3] - pose[:, :3]], 1).astype(np.float32)
         pad = np.minimum(np.arange(OBS_KEYPOINTS), len(self.local) - 1)  # repeat the last keypoint
         kp = self.keypoints()[:, pad].reshape(self.num_envs, -1)
-        tg = np.broadcast_to(self.target_keypoints()[pad].reshape(1, -1), kp.shape)
+        tg = self.target_keypoints()[:, pad].reshape(self.num_envs, -1)
         return np.concatenate([ee, pose, kp, tg, tg - kp], 1).astype(np.float32)
 
     def _write(self, ids: np.ndarray, qpos_rows: dict[int, np.ndarray] | None = None, obj_pose=None) -> None:
@@ -180,6 +195,8 @@ class KeypointTask:
             return
         sim, n = self.sim, len(ids)
         sim.reset(ids)
+        if self.starts is not None:
+            self._place_starts(ids)
         if self.grasp:
             ee = sim.ee_pose[ids]
             pose = sim.object_pose(self.obj)[ids]
@@ -199,7 +216,7 @@ class KeypointTask:
             self._carry(ids)
         else:
             c = self.centre()[ids]
-            u = (self.target_keypoints().mean(0) - c)[:, :2]
+            u = (self.target_keypoints()[ids].mean(1) - c)[:, :2]
             u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-6)
             pose = sim.object_pose(self.obj)[ids]
             ext = np.abs(quat_rotate(np.repeat(pose[:, None, 3:], len(self.local), 1), self.local - self.centre_local))
@@ -224,6 +241,23 @@ class KeypointTask:
         self._streak[ids] = 0
         self._prev_centre[ids] = self.centre()[ids]
         self._cmd[ids] = sim.ee_pose[ids]
+
+    def _place_starts(self, ids: np.ndarray) -> None:
+        """Free objects of worlds ``ids`` to their configuration's start poses, with the task's pose noise."""
+        st = self.sim.get_state()
+        rnd = self.cfg.randomize
+        for name, o in self.sim.layout.objects.items():
+            if o.free_qpos_adr is None:
+                continue
+            a = self._qpos0 + int(o.free_qpos_adr)
+            for w in ids:
+                p = np.asarray(self.starts[self.config_of[w]].get(name, st[w, a : a + 7]), dtype=float).copy()
+                if rnd:
+                    p[:2] += self._rng.uniform(-0.01, 0.01, 2)
+                    p[3:] = quat_mul(quat_from_axis_angle([0, 0, 1], float(self._rng.uniform(-0.05, 0.05))), p[3:])
+                st[w, a : a + 7] = p
+                st[w, self._qvel0 + int(o.free_dof_adr) : self._qvel0 + int(o.free_dof_adr) + 6] = 0.0
+        self.sim.set_state(st[ids], ids)
 
     def _vertical_half(self, pose: np.ndarray) -> np.ndarray:
         """Half height of the object along world z at ``pose`` [n, 7] (from its keypoints). [n]"""
@@ -262,12 +296,12 @@ class KeypointTask:
         kp = self.keypoints()
         centre = self.centre()
         tk = self.target_keypoints()
-        dist = R.alignment(kp, tk[None])
+        dist = R.alignment(kp, tk)
         self._streak = np.where(dist < c.reward.success_distance, self._streak + 1, 0)
         success = self._streak >= c.reward.success_steps
         terms = {
             "gripper_object_distance": R.gripper_object_distance(sim.ee_pose[:, :3], centre),
-            "direction": R.direction(self._prev_centre, centre, tk.mean(0)[None], sim.control_dt),
+            "direction": R.direction(self._prev_centre, centre, tk.mean(1), sim.control_dt),
             "alignment": dist if self.target_pose is None else self._pose_distance(),
             "success_bonus": success.astype(float),
             "motion": R.motion(a),
@@ -287,8 +321,8 @@ class KeypointTask:
 
     def _pose_distance(self) -> np.ndarray:
         pose = self.sim.object_pose(self.obj)
-        return np.linalg.norm(pose[:, :3] - self.target_pose[:3], axis=1) + 0.1 * quat_angle(pose[:, 3:],
-                                                                                              self.target_pose[3:])
+        tp = self.target_pose
+        return np.linalg.norm(pose[:, :3] - tp[:, :3], axis=1) + 0.1 * quat_angle(pose[:, 3:], tp[:, 3:])
 
     # ---------------------------------------------------------------------------------------- scoring
     def release(self) -> None:

@@ -77,15 +77,25 @@ def torch_load_steps(path: Path) -> int:
     return int(torch.load(path, weights_only=False, map_location="cpu")["env_steps"])
 
 
-def _train_eval(scene, kps: KeypointSet, prog: StageProgram, cfg: IkerConfig, stage_dir: Path) -> dict[str, Any]:
+PPO_DEFAULTS = dict(n_steps=16, batch_size=256, net_arch=[256, 128, 64], activation="elu", gamma=0.99,
+                   learning_rate=5e-4, log_std_init=-0.7, ent_coef=0.0, threads=1)
+"""IKER's PPO: the paper's 256-128-64 ELU MLP; 16 steps x N per update."""
+
+
+def train_eval(scene, kps: KeypointSet, obj: str, ids: list[str], grasp: bool, targets: np.ndarray,
+               cfg: IkerConfig, stage_dir: Path, *, target_pose: np.ndarray | None = None,
+               starts: list[dict] | None = None) -> dict[str, Any]:
+    """Train one policy from scratch (or from ``cfg.init_from``) on C configurations (``targets`` [C, k, 3],
+    ``starts`` C dicts of start poses; C = 1 without ``starts``) and evaluate it on ``cfg.eval_envs`` held-out
+    randomized worlds per configuration, next to the zero-action baseline on the same worlds."""
     from dexforge.learn.ppo import PPOConfig, load_policy, train
 
+    targets = np.asarray(targets, float)
+    targets = targets[None] if targets.ndim == 2 else targets
+    C = len(targets)
     tc = TaskConfig(num_envs=cfg.num_envs, episode_steps=cfg.episode_steps, mode=cfg.mode)
-    targets = np.array([prog.targets[i] for i in prog.ids]) if prog.targets else np.zeros((len(prog.ids), 3))
-    kw = dict(target_pose=prog.target_pose) if cfg.mode == "pose" else {}
-    task = KeypointTask(scene, kps, prog.object, prog.ids, targets, prog.grasp, tc, seed=cfg.seed, **kw)
-    ppo = PPOConfig(n_steps=16, batch_size=256, net_arch=[256, 128, 64], activation="elu", gamma=0.99,
-                    learning_rate=5e-4, log_std_init=-0.7, ent_coef=0.0, threads=1)
+    kw = dict(target_pose=target_pose if cfg.mode == "pose" else None, starts=starts)
+    task = KeypointTask(scene, kps, obj, ids, targets, grasp, tc, seed=cfg.seed, **kw)
     t0 = time.perf_counter()
     start = 0
     if cfg.init_from:  # continue another stage's policy (same observation size): copy its checkpoint
@@ -96,22 +106,33 @@ def _train_eval(scene, kps: KeypointSet, prog: StageProgram, cfg: IkerConfig, st
         (stage_dir / "policy").mkdir(parents=True, exist_ok=True)
         shutil.copy(Path(cfg.init_from) / CHECKPOINT, stage_dir / "policy" / CHECKPOINT)
         start = int(torch_load_steps(stage_dir / "policy" / CHECKPOINT))
-    res = train(task, ppo, stage_dir / "policy", total_env_steps=start + cfg.train_steps, seed=cfg.seed,
-                progress=cfg.progress, resume=bool(cfg.init_from))
+    res = train(task, PPOConfig(**PPO_DEFAULTS), stage_dir / "policy", total_env_steps=start + cfg.train_steps,
+                seed=cfg.seed, progress=cfg.progress, resume=bool(cfg.init_from))
     train_s = time.perf_counter() - t0
-    ev_cfg = TaskConfig(**{**asdict(tc), "num_envs": cfg.eval_envs, "reward": tc.reward})
-    ev = KeypointTask(scene, kps, prog.object, prog.ids, targets, prog.grasp, ev_cfg, seed=cfg.seed + 1000,
-                      auto_reset=False, **kw)
+    ev_cfg = TaskConfig(**{**asdict(tc), "num_envs": cfg.eval_envs * C, "reward": tc.reward})
+    ev = KeypointTask(scene, kps, obj, ids, targets, grasp, ev_cfg, seed=cfg.seed + 1000, auto_reset=False, **kw)
     zero = ev.rollout(lambda o: np.zeros((len(o), 6)), seed=cfg.seed + 1000)
     out = ev.rollout(load_policy(stage_dir / "policy"), seed=cfg.seed + 1000)
     hist = res.history
+    per = [np.flatnonzero(ev.config_of == c) for c in range(C)]
     return {"train_seconds": round(train_s, 2), "env_steps": res.new_env_steps, "init_from": cfg.init_from,
-            "sps": round(res.new_env_steps / max(train_s, 1e-9), 1),
+            "configs": C, "sps": round(res.new_env_steps / max(train_s, 1e-9), 1),
             "success_rate": float(out["success"].mean()), "zero_action_success_rate": float(zero["success"].mean()),
             "mean_keypoint_distance": float(out["distance"].mean()),
             "zero_action_mean_keypoint_distance": float(zero["distance"].mean()),
+            "per_config_success": [float(out["success"][w].mean()) for w in per],
             "reward_first": hist[0].get("reward/total") if hist else None,
-            "reward_last": hist[-1].get("reward/total") if hist else None, "_eval": out}
+            "reward_last": hist[-1].get("reward/total") if hist else None, "_eval": out, "_zero": zero,
+            "_worlds": per}
+
+
+def _train_eval(scene, kps: KeypointSet, prog: StageProgram, cfg: IkerConfig, stage_dir: Path) -> dict[str, Any]:
+    targets = np.array([prog.targets[i] for i in prog.ids]) if prog.targets else np.zeros((len(prog.ids), 3))
+    res = train_eval(scene, kps, prog.object, prog.ids, prog.grasp, targets, cfg, stage_dir,
+                     target_pose=prog.target_pose)
+    for k in ("_zero", "_worlds", "per_config_success", "configs"):
+        res.pop(k)
+    return res
 
 
 def run_iker(instruction: str, scene, out_dir, client, cfg: IkerConfig | None = None, *,

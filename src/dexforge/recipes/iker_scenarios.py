@@ -1,6 +1,8 @@
 """IKER's four simulation scenarios (shoe place, shoe push, book push, book reorient) and the three-step
 chain, each with 10 start configurations drawn from a seeded generator; the end configuration follows from
-the instruction (the keypoint program computes it).
+the instruction and the start (the keypoint program computes it). Within one scenario every configuration
+has the same objects, the same fixed furniture pose and the same moved object, so one policy can be trained
+over all ten (the bench does).
 
 Layout: ``franka_gripper`` at x = -0.45 facing +x; the table spans x in [-0.55, 0.45], y in [-0.6, 0.6];
 objects start in the reachable band x in [-0.15, 0.3]. Held-out variants (other objects, other side, other
@@ -39,65 +41,55 @@ def _scene(name: str, instruction: str, objects: list[dict], episode_steps: int 
 
 
 def shoe_place(i: int, rng: np.random.Generator) -> SceneConfig:
-    side = ("left", "right")[i % 2]
-    other = "right" if side == "left" else "left"
-    ry = float(rng.uniform(-0.12, 0.12))
-    sy = float(rng.uniform(0.12, 0.3)) * (1 if i % 4 < 2 else -1)
+    sy = float(rng.uniform(0.1, 0.28)) * (1 if i % 2 == 0 else -1)
     objs = [
-        {"name": "shoe_rack", "asset": "iker/shoe_rack", "pos": [0.27, ry, 0.0], "fixed": True},
-        {"name": f"{side}_shoe", "asset": f"iker/shoe_{side}", "pos": [float(rng.uniform(-0.12, -0.02)), sy, 0.0],
+        {"name": "shoe_rack", "asset": "iker/shoe_rack", "pos": [0.27, 0.0, 0.0], "fixed": True},
+        {"name": "left_shoe", "asset": "iker/shoe_left", "pos": [float(rng.uniform(-0.12, -0.02)), sy, 0.0],
          "quat": _yaw(float(rng.uniform(-0.3, 0.3)))},
-        {"name": f"{other}_shoe", "asset": f"iker/shoe_{other}", "pos": [-0.12, -sy * 1.6, 0.0],
+        {"name": "right_shoe", "asset": "iker/shoe_right", "pos": [-0.14, -sy * 1.5, 0.0],
          "quat": _yaw(float(rng.uniform(-0.3, 0.3)))},
     ]
-    return _scene(f"shoe_place_{i}", f"place the {side} shoe on the shoe rack", objs)
+    return _scene(f"shoe_place_{i}", "place the left shoe on the shoe rack", objs)
 
 
 def shoe_push(i: int, rng: np.random.Generator) -> SceneConfig:
-    mover = ("right", "left")[i % 2]
-    fixed_side = "left" if mover == "right" else "right"
     x0 = float(rng.uniform(0.0, 0.12))
-    y0 = float(rng.uniform(-0.08, 0.08))
-    gap = float(rng.uniform(0.16, 0.24))
-    sgn = -1.0 if mover == "right" else 1.0  # the right shoe starts on the right (-y) of the left one
+    y0 = float(rng.uniform(0.0, 0.15))
+    gap = float(rng.uniform(0.22, 0.30))  # the pair's target spacing is 0.12 m: 10-18 cm to push
     objs = [
-        {"name": f"{fixed_side}_shoe", "asset": f"iker/shoe_{fixed_side}", "pos": [x0, y0, 0.0],
+        {"name": "left_shoe", "asset": "iker/shoe_left", "pos": [x0, y0, 0.0], "quat": _yaw(float(rng.uniform(-0.1, 0.1)))},
+        {"name": "right_shoe", "asset": "iker/shoe_right", "pos": [x0 + float(rng.uniform(-0.05, 0.05)), y0 - gap, 0.0],
          "quat": _yaw(float(rng.uniform(-0.1, 0.1)))},
-        {"name": f"{mover}_shoe", "asset": f"iker/shoe_{mover}",
-         "pos": [x0 + float(rng.uniform(-0.05, 0.05)), y0 + sgn * gap, 0.0], "quat": _yaw(float(rng.uniform(-0.1, 0.1)))},
     ]
-    return _scene(f"shoe_push_{i}", f"push the {mover} shoe next to the {fixed_side} shoe to make a pair", objs)
+    return _scene(f"shoe_push_{i}", "push the right shoe next to the left shoe to make a pair", objs)
 
 
 def book_push(i: int, rng: np.random.Generator) -> SceneConfig:
-    y = float(rng.uniform(-0.15, 0.15))
+    y = float(rng.uniform(-0.12, 0.12))
     if i % 2 == 0:
         xb = float(rng.uniform(0.1, 0.2))
-        objs = [
-            {"name": "blue_book", "asset": "iker/book_medium", "pos": [xb, y + 0.2, 0.0]},
-            {"name": "red_book", "asset": "iker/book_small", "pos": [xb - float(rng.uniform(0.08, 0.14)), y - 0.04, 0.0]},
-        ]
+        objs = [{"name": "blue_book", "asset": "iker/book_medium", "pos": [xb, y + 0.2, 0.0]},
+                {"name": "red_book", "asset": "iker/book_small", "pos": [xb - float(rng.uniform(0.08, 0.14)), y - 0.04, 0.0]}]
         return _scene(f"book_push_{i}", "push the red book so it is aligned with the blue book", objs)
-    objs = [{"name": "green_book", "asset": "iker/book_large", "pos": [float(rng.uniform(0.05, 0.13)), y, 0.0]}]
-    return _scene(f"book_push_{i}", "push the green book to the edge of the table", objs)
+    objs = [{"name": "blue_book", "asset": "iker/book_medium", "pos": [-0.1, y + 0.3 if y < 0 else y - 0.3, 0.0]},
+            {"name": "red_book", "asset": "iker/book_small", "pos": [float(rng.uniform(0.02, 0.1)), y, 0.0]}]
+    return _scene(f"book_push_{i}", "push the red book to the edge of the table", objs)
 
 
 def book_reorient(i: int, rng: np.random.Generator) -> SceneConfig:
-    sy = float(rng.uniform(-0.1, 0.1))
     objs = [
-        {"name": "shelf", "asset": "iker/shelf", "pos": [0.28, sy, 0.0], "fixed": True},
-        {"name": "book", "asset": ("iker/book_small", "iker/book_medium")[i % 2],
-         "pos": [float(rng.uniform(-0.1, 0.0)), sy + float(rng.uniform(-0.15, 0.15)), 0.0],
+        {"name": "shelf", "asset": "iker/shelf", "pos": [0.28, 0.0, 0.0], "fixed": True},
+        {"name": "book", "asset": "iker/book_medium",
+         "pos": [float(rng.uniform(-0.1, 0.0)), float(rng.uniform(-0.22, 0.22)), 0.0],
          "quat": _yaw(float(rng.uniform(-0.25, 0.25)))},
     ]
     return _scene(f"book_reorient_{i}", "stand the book upright on the shelf", objs)
 
 
 def chain(i: int, rng: np.random.Generator) -> SceneConfig:
-    ry = float(rng.uniform(-0.08, 0.08))
     objs = [
-        {"name": "shoe_rack", "asset": "iker/shoe_rack", "pos": [0.27, ry, 0.0], "fixed": True},
-        {"name": "shoe_box", "asset": "iker/shoe_box", "pos": [0.27, ry + float(rng.uniform(-0.04, 0.04)), 0.12]},
+        {"name": "shoe_rack", "asset": "iker/shoe_rack", "pos": [0.27, 0.0, 0.0], "fixed": True},
+        {"name": "shoe_box", "asset": "iker/shoe_box", "pos": [0.27, float(rng.uniform(-0.06, 0.04)), 0.12]},
         {"name": "left_shoe", "asset": "iker/shoe_left", "pos": [float(rng.uniform(-0.12, -0.04)), 0.25, 0.0],
          "quat": _yaw(float(rng.uniform(-0.3, 0.3)))},
         {"name": "right_shoe", "asset": "iker/shoe_right", "pos": [float(rng.uniform(-0.12, -0.04)), -0.25, 0.0],
