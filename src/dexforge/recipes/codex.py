@@ -41,7 +41,7 @@ class CodexConfig:
     max_table_pen: float = 0.002
     """m: robot-table penetration at the grasp above which a candidate is dropped."""
     seed: int = 0
-    rl_episodes: int = 192
+    rl_episodes: int = 256
     """PPO budget in episodes (one episode = one primitive execution); 0 = primitive only."""
     rl_num_envs: int = 32
     """Worlds per PPO rollout."""
@@ -162,7 +162,8 @@ def episode_for(setup: Setup, cand: np.ndarray) -> Episode:
     fingers = np.asarray([FINGER_GROUP[setup.grasps[int(c)]["finger"]] for c in cand])
     n = len(cand)
     return Episode(q[:, :3], q[:, 3:7], q[:, 7:], fingers, np.tile(setup.goal["pos"], (n, 1)),
-                   np.tile(setup.goal["quat"], (n, 1)), setup.p_eff_obj, setup.axis_obj)
+                   np.tile(setup.goal["quat"], (n, 1)), setup.p_eff_obj, setup.axis_obj,
+                   np.asarray(setup.grounding["d_act_obj"]), np.asarray(setup.grounding["p_act_obj"]))
 
 
 def _summary(out, cand: np.ndarray, k: int) -> dict:

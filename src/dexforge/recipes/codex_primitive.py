@@ -15,7 +15,8 @@ step  what happens
 4     close: fingers to ``j_cand + 0.5 * a[:16]``; the non-activation fingers squeeze ``squeeze`` rad further
 5     lift: the palm rises ``lift_height``
 6     move: the palm carries the tool to the goal pose (palm goal = T_goal o T_tool->palm measured after lift)
-7     actuate: the activation finger's flexion joints close ``actuate_close`` rad further
+7     actuate: the activation fingertip is pushed ``press_depth`` along the grounded actuation direction
+      (finger Jacobian), or, without one, its flexion joints close ``actuate_close`` rad further
 ====  =================================================================================================
 
 Palm motion is tracked on the arm joints by :class:`dexforge.control.primitives.PalmController` (batched
@@ -65,7 +66,10 @@ class GMAConfig:
     move_steps: int = 60
     actuate_steps: int = 20
     actuate_close: float = 0.6
-    """Extra closing (rad) of the activation finger's flexion joints to actuate."""
+    """Extra closing (rad) of the activation finger's flexion joints to actuate (without ``d_act_obj``)."""
+    press_depth: float = 0.025
+    """With ``d_act_obj``: the activation fingertip's targets move this far (m) along the actuation direction
+    (damped least squares on the finger's 4 joints, from the fingertip Jacobian)."""
     max_lead: float = 0.08
     """rad: arm targets stay within this of the measured joints (anti-windup of the palm tracking)."""
     grasp_residual: float = 0.5
@@ -101,6 +105,8 @@ class Episode:
     goal_quat: np.ndarray  # [N, 4]
     p_eff_obj: np.ndarray  # [3] effect point, tool frame
     axis_obj: np.ndarray  # [3] functional axis, tool frame
+    d_act_obj: np.ndarray | None = None  # [3] actuation direction, tool frame (None: close the finger instead)
+    p_act_obj: np.ndarray | None = None  # [3] activation point, tool frame (with d_act_obj: reach it, then press)
 
 
 @dataclass
@@ -138,10 +144,12 @@ def palm_offset(built) -> tuple[np.ndarray, np.ndarray]:
     return rel_pos, quat_mul(quat_conj(d.xquat[b]), q_site)
 
 
-def grasp_clearance(built, tool: str, hand_pos, hand_quat, joints) -> tuple[float, float]:
+def grasp_clearance(built, tool: str, hand_pos, hand_quat, joints, pregrasp_fraction: float = 0.4
+                    ) -> tuple[float, float]:
     """(IK position error m, deepest robot-table / robot-floor penetration m) of a grasp at the tool's initial
-    pose: the arm solved to the grasp palm pose, the hand at the grasp joints. Candidates come from an
-    optimization that sees only the hand and the tool, so this is where the table is checked."""
+    pose: the arm solved to the grasp palm pose, the hand at the grasp joints and at the pre-grasp joints
+    (``joints * pregrasp_fraction``: the posture the hand approaches in). Candidates come from an optimization
+    that sees only the hand and the tool, so this is where the table is checked."""
     from dexforge.control.ik import solve_pose
     from dexforge.sim.layout import layout_from_built
 
@@ -156,17 +164,19 @@ def grasp_clearance(built, tool: str, hand_pos, hand_quat, joints) -> tuple[floa
     pp = tp + quat_rotate(tq, np.asarray(hand_pos, float) + quat_rotate(hq, rel_p))
     q = solve_pose(m, lay, d.qpos.copy(), pp, pq)
     hand = lay.qpos_adr[np.asarray(lay.groups["hand"])]
-    q[hand] = joints
-    d.qpos[:] = q
-    mujoco.mj_forward(m, d)
-    err = float(np.linalg.norm(d.site_xpos[built.robot.palm_site_id] - pp))
     robot = set(built.robot.geom_ids.tolist())
     static = {built.table_geom_id, built.floor_geom_id}
-    pen = 0.0
-    for i in range(d.ncon):
-        c = d.contact[i]
-        if {int(c.geom1), int(c.geom2)} & static and {int(c.geom1), int(c.geom2)} & robot:
-            pen = max(pen, -float(c.dist))
+    pen, err = 0.0, 0.0
+    for js in (np.asarray(joints, float), pregrasp_fraction * np.asarray(joints, float)):
+        q[hand] = js
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        err = float(np.linalg.norm(d.site_xpos[built.robot.palm_site_id] - pp))
+        for i in range(d.ncon):
+            c = d.contact[i]
+            pair = {int(c.geom1), int(c.geom2)}
+            if pair & static and pair & robot:
+                pen = max(pen, -float(c.dist))
     return err, pen
 
 
@@ -187,6 +197,11 @@ class GraspMoveActuate:
         names = [n.split("/")[-1] for n in self.built.robot.info.joints]
         hand_names = [names[j] for j in self.hand]
         self.flex = {f: np.array([hand_names.index(j) for j in js]) for f, js in FINGER_JOINTS.items()}
+        from dexforge.assets.robots.leap import JOINTS_BY_FINGER
+
+        order = sorted(FINGER_GROUP, key=FINGER_GROUP.get)
+        self.finger_cols = [np.array([hand_names.index(j) for j in JOINTS_BY_FINGER[f]]) for f in order]
+        self._scratch = mujoco.MjData(sim.model)
         self.palm_rel = palm_offset(self.built)
         self.ctrl = PalmController(sim, PrimitiveConfig(max_joint_step=0.06, damping=0.05))
         self._q_off = _state_offset(sim.model, 1)
@@ -228,6 +243,36 @@ class GraspMoveActuate:
         sim.set_state(state)
         sim.set_joint_targets(targets)
         self.ctrl.reset(np.arange(sim.num_envs))
+
+    def _press_delta(self, ep: Episode, tool_pos: np.ndarray, tool_quat: np.ndarray) -> np.ndarray:
+        """Joint-target offsets [N, 16] moving each activation fingertip onto the activation point (when
+        ``p_act_obj`` is given) and ``press_depth`` beyond it along d_act (one damped least-squares step)."""
+        sim = self.sim
+        m = sim.model
+        lay = sim.layout
+        state = sim.get_state()
+        out = np.zeros((sim.num_envs, len(self.hand)))
+        jp = np.zeros((3, m.nv))
+        d_world = quat_rotate(tool_quat, np.broadcast_to(ep.d_act_obj, (sim.num_envs, 3)))  # [N, 3]
+        goal = self.cfg.press_depth * d_world  # [N, 3] fingertip displacement
+        if ep.p_act_obj is not None:
+            p_act = tool_pos + quat_rotate(tool_quat, np.broadcast_to(ep.p_act_obj, (sim.num_envs, 3)))
+            tips = sim.fingertip_pos[np.arange(sim.num_envs), ep.finger.astype(int)]  # [N, 3]
+            reach = p_act - tips
+            far = np.linalg.norm(reach, axis=-1, keepdims=True)
+            goal = goal + reach * np.minimum(1.0, 0.05 / np.maximum(far, 1e-9))  # at most 5 cm of reach
+        sig = mujoco.mjtState.mjSTATE_INTEGRATION
+        for i in range(sim.num_envs):
+            f = int(ep.finger[i])
+            cols = self.finger_cols[f]
+            mujoco.mj_setState(m, self._scratch, state[i], sig)
+            mujoco.mj_kinematics(m, self._scratch)
+            mujoco.mj_comPos(m, self._scratch)
+            mujoco.mj_jacSite(m, self._scratch, jp, None, int(lay.fingertip_site_ids[f]))
+            jac = jp[:, lay.dof_adr[self.hand[cols]]]  # [3, 4]
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(3), goal[i])
+            out[i, cols] = np.clip(dq, -0.8, 0.8)
+        return out
 
     def place_tool(self, pos: np.ndarray, quat: np.ndarray) -> None:
         """Put the tool of every world at (pos [N, 3], quat [N, 4]) at rest (after ``sim.reset``)."""
@@ -336,6 +381,8 @@ class GraspMoveActuate:
         force = np.zeros(n)
         collision = sim.penetration("target") > 0.002
         adr, thr, rest = sim.layout.objects[self.tool].activation
+        if ep.d_act_obj is not None:
+            actuate_j = squeeze_j + self._press_delta(ep, tp3, tq3)
         for s in range(c.actuate_steps):
             u = min(1.0, (s + 1) / (0.5 * c.actuate_steps))
             self._track(goal_pp, goal_pq, squeeze_j + (actuate_j - squeeze_j) * u)

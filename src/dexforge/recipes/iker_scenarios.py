@@ -137,3 +137,20 @@ def held_out(i: int) -> SceneConfig:
     objs = [{"name": "left_shoe", "asset": "iker/shoe_left", "pos": [0.05, 0.3, 0.0], "quat": _yaw(float(rng.uniform(-0.2, 0.2)))},
             {"name": "blue_book", "asset": "iker/book_medium", "pos": [0.12, -0.05, 0.0]}]
     return _scene(f"held_out_{i}", "move the left shoe to the left of the blue book", objs)
+
+
+def held_out_check(i: int, final_poses: dict[str, list[float]]) -> bool:
+    """Whether held-out scene ``i``'s instruction holds in ``final_poses`` (name -> [x, y, z, qw, qx, qy, qz],
+    as in ``metrics.json``), judged from object poses and sizes only (not from keypoint targets)."""
+    from dexforge.assets.objects.iker_assets import BOOKS, SHELF_BOARD_Z, SHELF_SIZE, SHOE_BOX_SIZE, SHOE_SIZE
+
+    p = {n: np.asarray(v, dtype=float) for n, v in final_poses.items()}
+    if i % 3 == 0:  # the notebook rests on the shelf board, inside the shelf
+        nb, sh = p["notebook"], p["shelf"]
+        return bool(nb[2] > SHELF_BOARD_Z - 0.01 and abs(nb[0] - sh[0]) < SHELF_SIZE[0] / 2
+                    and abs(nb[1] - sh[1]) < SHELF_SIZE[1] / 2)
+    if i % 3 == 1:  # the sneaker is in front of (towards the robot, -x) the box and roughly in line with it
+        s, b = p["sneaker"], p["shoe_box"]
+        return bool(s[0] < b[0] - SHOE_BOX_SIZE[0] / 2 and abs(s[1] - b[1]) < SHOE_BOX_SIZE[1] / 2 and s[2] < 0.03)
+    s, b = p["left_shoe"], p["blue_book"]  # the left shoe is to the left (+y) of the book, beside it
+    return bool(s[1] > b[1] + BOOKS["book_medium"][1] / 2 and abs(s[0] - b[0]) < SHOE_SIZE[0] / 2 and s[2] < 0.03)
