@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 pytest.importorskip("ompl")
@@ -47,6 +48,11 @@ def test_chain_eval_and_minari_dataset(task_dir, tmp_path, monkeypatch):
         assert bool(ep.infos["success"][-1]) and bool(ep.terminations[-1])
         assert ep.observations.shape[0] == ep.actions.shape[0] + 1
         assert ep.infos["state"].shape[0] == ep.observations.shape[0]
+        from dexforge.sim.gym_env import observe
+
+        for k in (0, len(ep.actions)):  # the recorded states restore the simulator (reset and final)
+            r.sim.set_state(ep.infos["state"][k][None], ids=[0])
+            np.testing.assert_allclose(observe(r.sim)[0], ep.observations[k], rtol=1e-5, atol=1e-5)
     assert ds.storage.metadata["dexforge_env_steps"] == res["env_steps"]
 
 

@@ -1,11 +1,8 @@
-"""Trajectory collection and Minari export.
+"""Episodes and Minari export (the one collection path is the GenDexHand chain,
+:mod:`dexforge.recipes.gendexhand_collect`: chained stage rollouts -> :class:`EpisodeRecord` -> here).
 
-* :class:`EpisodeRecorder` keeps per-world buffers for N parallel worlds and returns finished episodes;
-* :func:`collect` rolls a policy out on a :class:`RolloutSource` until ``n_success`` successful episodes
-  exist, counting every env step it took (successful and failed episodes, and unfinished ones);
-* :class:`BatchSimSource` adapts a :class:`~dexforge.sim.BatchSim` (reward / evaluate / obs_extra callables,
-  states from ``BatchSim.get_state``, i.e. ``mjSTATE_INTEGRATION``); :func:`mj_full_state` gives the
-  ``mjSTATE_FULLPHYSICS`` vector of a plain ``MjData``;
+* :class:`EpisodeRecord`: one episode in Minari's layout; :func:`mj_full_state` / :func:`mj_restore_state`
+  give and restore the ``mjSTATE_FULLPHYSICS`` vector of a plain ``MjData``;
 * :func:`export_minari` writes a Minari dataset (``minari.create_dataset_from_buffers`` with
   ``EpisodeBuffer``; no jax needed) atomically, loadable with ``minari.load_dataset(dataset_id)``.
 
@@ -19,18 +16,14 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import mujoco
 import numpy as np
 
-from dexforge.errors import ConfigError, DexforgeError, require
-
-Policy = Callable[[np.ndarray], np.ndarray]
-"""``policy(obs [N, D]) -> actions [N, A]``."""
+from dexforge.errors import DexforgeError, require
 
 
 class DatasetError(DexforgeError):
@@ -63,184 +56,6 @@ class EpisodeRecord:
         return bool(self.infos["success"][-1])
 
 
-@dataclass
-class _Buffer:
-    obs: list = field(default_factory=list)
-    actions: list = field(default_factory=list)
-    rewards: list = field(default_factory=list)
-    terms: list = field(default_factory=list)
-    truncs: list = field(default_factory=list)
-    infos: dict[str, list] = field(default_factory=dict)
-    seed: int | None = None
-
-
-class EpisodeRecorder:
-    """Per-world episode buffers for ``num_envs`` parallel worlds.
-
-    Call :meth:`begin` with the reset observation/state of worlds that (re)start, then :meth:`step` once per
-    control step with the post-step data of every world (before any reset). :meth:`step` closes the
-    episodes of worlds whose ``terminated | truncated`` is set and returns them; with ``keep="success"``
-    (default) only episodes whose last ``success`` is true are returned and kept in :attr:`episodes`.
-    Counters: :attr:`env_steps` (all recorded world-steps), :attr:`n_success`, :attr:`n_failed`.
-    """
-
-    def __init__(self, num_envs: int, *, keep: str = "success"):
-        if keep not in ("success", "all"):
-            raise ConfigError("must be 'success' or 'all'", "keep")
-        self.num_envs = int(num_envs)
-        self.keep = keep
-        self._buf: list[_Buffer | None] = [None] * self.num_envs
-        self.episodes: list[EpisodeRecord] = []
-        self.env_steps = 0
-        self.success_steps = 0
-        self.n_success = 0
-        self.n_failed = 0
-
-    def begin(self, env_ids, observations, states, infos: dict[str, Any] | None = None, seeds=None) -> None:
-        """Start episodes in worlds ``env_ids`` [n] from reset observations [n, D] and states [n, S]."""
-        ids = np.asarray(env_ids, dtype=np.int64).reshape(-1)
-        obs = np.asarray(observations)
-        st = np.asarray(states, dtype=np.float64)
-        if len(obs) != len(ids) or len(st) != len(ids):
-            raise ValueError(f"begin: {len(ids)} worlds but {len(obs)} observations and {len(st)} states")
-        for k, w in enumerate(ids):
-            b = _Buffer(seed=None if seeds is None else int(np.asarray(seeds).reshape(-1)[k]))
-            b.obs.append(obs[k].copy())
-            b.infos["state"] = [st[k].copy()]
-            b.infos["success"] = [False]
-            for key, v in (infos or {}).items():
-                b.infos[key] = [np.asarray(v)[k].copy()]
-            self._buf[w] = b
-
-    def step(self, actions, observations, rewards, terminated, truncated, states, success,
-             infos: dict[str, Any] | None = None) -> list[EpisodeRecord]:
-        """Append one step for every world; returns the episodes that ended and are kept.
-
-        Arrays are [N, ...]; ``observations``/``states`` are the post-step values (before any reset).
-        """
-        n = self.num_envs
-        term = np.asarray(terminated, dtype=bool).reshape(n)
-        trunc = np.asarray(truncated, dtype=bool).reshape(n)
-        succ = np.asarray(success, dtype=bool).reshape(n)
-        rew = np.asarray(rewards, dtype=np.float64).reshape(n)
-        st = np.asarray(states, dtype=np.float64)
-        finished: list[EpisodeRecord] = []
-        for w in range(n):
-            b = self._buf[w]
-            if b is None:
-                raise RuntimeError(f"world {w} stepped without begin(); call begin() after every reset")
-            b.obs.append(np.asarray(observations[w]).copy())
-            b.actions.append(np.asarray(actions[w]).copy())
-            b.rewards.append(float(rew[w]))
-            b.terms.append(bool(term[w]))
-            b.truncs.append(bool(trunc[w]))
-            b.infos["state"].append(st[w].copy())
-            b.infos["success"].append(bool(succ[w]))
-            for key, v in (infos or {}).items():
-                if key in b.infos:
-                    b.infos[key].append(np.asarray(v)[w].copy())
-            self.env_steps += 1
-            if term[w] or trunc[w]:
-                ep = EpisodeRecord(
-                    observations=np.stack(b.obs),
-                    actions=np.stack(b.actions),
-                    rewards=np.asarray(b.rewards),
-                    terminations=np.asarray(b.terms),
-                    truncations=np.asarray(b.truncs),
-                    infos={k: np.stack([np.asarray(x) for x in v]) for k, v in b.infos.items()},
-                    env_id=w,
-                    seed=b.seed,
-                )
-                self._buf[w] = None
-                if ep.success:
-                    self.n_success += 1
-                    self.success_steps += ep.length
-                else:
-                    self.n_failed += 1
-                if ep.success or self.keep == "all":
-                    self.episodes.append(ep)
-                    finished.append(ep)
-        return finished
-
-
-# ------------------------------------------------------------------------------------------ rollout source
-
-
-@dataclass
-class StepOutput:
-    """What a :class:`RolloutSource` returns per step (all [N, ...], post-step, before any reset)."""
-
-    observations: np.ndarray  # [N, D]
-    rewards: np.ndarray  # [N]
-    terminated: np.ndarray  # [N] bool
-    truncated: np.ndarray  # [N] bool
-    success: np.ndarray  # [N] bool
-    states: np.ndarray  # [N, S]
-    infos: dict[str, np.ndarray] = field(default_factory=dict)
-
-
-class RolloutSource(Protocol):
-    """N worlds that do not auto-reset, so the final state of an episode can be recorded."""
-
-    num_envs: int
-    observation_space: Any
-    """Single-world gymnasium space of observations."""
-    action_space: Any
-    """Single-world gymnasium space of actions."""
-
-    def reset(self, env_ids: np.ndarray, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Reset worlds ``env_ids``; returns their observations [n, D] and states [n, S]."""
-        ...
-
-    def step(self, actions: np.ndarray) -> StepOutput: ...
-
-
-class BatchSimSource:
-    """A :class:`RolloutSource` over a :class:`~dexforge.sim.BatchSim` with model-written callables.
-
-    Observation = :func:`dexforge.sim.gym_env.observe` (with ``obs_extra_fn``). Success and failure come from
-    ``evaluate_fn(sim) -> {"success", "fail"}``; an episode is truncated after ``episode_steps`` steps.
-    States are ``sim.get_state()`` rows (``mjSTATE_INTEGRATION``; restore with ``sim.set_state``).
-    """
-
-    def __init__(self, sim, *, evaluate_fn, reward_fn=None, obs_extra_fn=None, episode_steps: int | None = None):
-        import gymnasium as gym
-
-        from dexforge.sim.gym_env import observe
-
-        self.sim = sim
-        self.num_envs = sim.num_envs
-        self._observe = lambda: observe(sim, obs_extra_fn)
-        self.reward_fn, self.evaluate_fn = reward_fn, evaluate_fn
-        cfg = getattr(getattr(sim, "scene", None), "config", None)
-        self.episode_steps = int(episode_steps or (cfg.sim.episode_steps if cfg is not None else 200))
-        dim = self._observe().shape[1]
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (sim.action_dim,), np.float32)
-
-    def reset(self, env_ids, seed: int | None = None):
-        ids = np.asarray(env_ids, dtype=np.int64).reshape(-1)
-        self.sim.reset(ids, seed=seed)
-        return self._observe()[ids], self.sim.get_state()[ids]
-
-    def step(self, actions) -> StepOutput:
-        sim = self.sim
-        a = np.asarray(actions, dtype=float).reshape(self.num_envs, -1)
-        sim.step(a)
-        reward = np.zeros(self.num_envs)
-        infos: dict[str, np.ndarray] = {}
-        if self.reward_fn is not None:
-            out = self.reward_fn(sim, a)
-            total, _terms = out if isinstance(out, tuple) else (out, {})
-            reward = np.asarray(total, dtype=float).reshape(self.num_envs)
-        ev = self.evaluate_fn(sim)
-        success = np.asarray(ev["success"], dtype=bool).reshape(self.num_envs)
-        fail = np.asarray(ev.get("fail", np.zeros(self.num_envs, bool)), dtype=bool).reshape(self.num_envs)
-        terminated = success | fail
-        truncated = (sim.episode_step >= self.episode_steps) & ~terminated
-        return StepOutput(self._observe(), reward, terminated, truncated, success, sim.get_state(), infos)
-
-
 def mj_full_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     """The ``mjSTATE_FULLPHYSICS`` vector of ``data`` [S] (restore with :func:`mj_restore_state`)."""
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -256,67 +71,6 @@ def mj_restore_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarr
 
 
 # ------------------------------------------------------------------------------------------------ collect
-
-
-@dataclass
-class CollectResult:
-    """Outcome of :func:`collect`."""
-
-    episodes: list[EpisodeRecord]
-    """The successful episodes (at most ``n_success``)."""
-    env_steps: int
-    """World-steps taken in total: successful, failed and unfinished episodes."""
-    success_steps: int
-    """World-steps inside the kept successful episodes."""
-    n_success: int
-    n_failed: int
-    complete: bool
-    """True when ``n_success`` successful episodes were reached within ``max_env_steps``."""
-
-    @property
-    def success_rate(self) -> float:
-        done = self.n_success + self.n_failed
-        return self.n_success / done if done else 0.0
-
-
-def collect(source: RolloutSource, policy: Policy, n_success: int, *, max_env_steps: int | None = None,
-            seed: int | None = None) -> CollectResult:
-    """Roll ``policy`` out in all worlds of ``source`` until ``n_success`` successful episodes exist.
-
-    Worlds are reset when their episode ends. Stops early (``complete=False``) after ``max_env_steps``
-    world-steps. Only successful episodes are returned, in completion order, truncated to ``n_success``.
-    """
-    if n_success < 1:
-        raise ConfigError("must be >= 1", "n_success")
-    n = source.num_envs
-    rec = EpisodeRecorder(n)
-    all_ids = np.arange(n)
-    obs, states = source.reset(all_ids, seed=seed)
-    rec.begin(all_ids, obs, states)
-    obs = np.array(obs)
-    while rec.n_success < n_success and (max_env_steps is None or rec.env_steps < max_env_steps):
-        actions = np.asarray(policy(obs))
-        out = source.step(actions)
-        rec.step(actions, out.observations, out.rewards, out.terminated, out.truncated, out.states, out.success,
-                 out.infos)
-        obs = np.array(out.observations)
-        done = np.flatnonzero(np.asarray(out.terminated) | np.asarray(out.truncated))
-        if len(done):
-            o, s = source.reset(done)
-            rec.begin(done, o, s)
-            obs[done] = o
-    episodes = rec.episodes[:n_success]
-    return CollectResult(
-        episodes=episodes,
-        env_steps=rec.env_steps,
-        success_steps=sum(e.length for e in episodes),
-        n_success=rec.n_success,
-        n_failed=rec.n_failed,
-        complete=rec.n_success >= n_success,
-    )
-
-
-# ------------------------------------------------------------------------------------------------- Minari
 
 
 def _buffers(episodes: list[EpisodeRecord]):
