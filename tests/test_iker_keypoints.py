@@ -162,3 +162,37 @@ def test_pose_helpers_round_trip_and_kabsch():
     src = np.random.default_rng(0).normal(size=(6, 3))
     R2, t2 = kabsch(src, src @ R.T + np.array([1.0, 2.0, 3.0]))
     assert np.allclose(R2, R) and np.allclose(t2, [1, 2, 3])
+
+
+@pytest.mark.parametrize("name", [*SCENARIOS, "chain"])
+def test_every_scenario_configuration_needs_a_move(name):
+    """The scenario registry: 10 distinct start configurations, same objects and furniture in each, and the
+    offline model's first stage moves the same object by more than the 5 cm success radius."""
+    sc = CHAIN if name == "chain" else SCENARIOS[name]
+    scenes = [sc.config(i) for i in range(10)]
+    starts = {tuple(o.pos) for s in scenes for o in s.objects if not o.fixed}
+    assert len(starts) >= 10
+    assert len({tuple((o.name, o.asset, o.fixed, tuple(o.pos) if o.fixed else None) for o in s.objects)
+                for s in scenes}) == 1
+    movers = set()
+    for s in scenes[::3]:
+        built, data, kps, kp, owners = _setup(s)
+        st = next_stage(s.instruction, kp, owners, _meta(built))
+        assert not st.done
+        movers.add(st.goal.mover)
+        d = np.mean([np.linalg.norm(st.targets[i] - kp[i]) for i in kps.of(st.goal.mover)])
+        assert d > 0.05
+    assert len(movers) == 1
+
+
+def test_held_out_judge():
+    from dexforge.recipes.iker_scenarios import held_out, held_out_check
+
+    q = [1.0, 0, 0, 0]
+    assert held_out(0).instruction == "put the notebook onto the shelf"
+    assert held_out_check(0, {"shelf": [0.28, -0.1, 0, *q], "notebook": [0.3, -0.05, 0.1, *q]})
+    assert not held_out_check(0, {"shelf": [0.28, -0.1, 0, *q], "notebook": [-0.05, 0.2, 0.0, *q]})
+    assert held_out_check(1, {"shoe_box": [0.15, 0.1, 0, *q], "sneaker": [-0.05, 0.12, 0.0, *q]})
+    assert not held_out_check(1, {"shoe_box": [0.15, 0.1, 0, *q], "sneaker": [0.05, -0.25, 0.0, *q]})
+    assert held_out_check(2, {"blue_book": [0.12, -0.05, 0, *q], "left_shoe": [0.13, 0.15, 0.0, *q]})
+    assert not held_out_check(2, {"blue_book": [0.12, -0.05, 0, *q], "left_shoe": [0.13, -0.2, 0.0, *q]})

@@ -115,3 +115,26 @@ def test_push_start_is_behind_the_object():
     assert np.all(rel[:, :2] @ u[:2] < 0)  # the gripper starts on the far side from the target
     assert np.all(task.sim.ee_pose[:, 2] < 0.1)  # and low, at pushing height
     assert np.all(task.distance() > 0.05)
+
+
+def test_multi_config_worlds_play_their_configuration():
+    scene, built, kps, kp, owners, poses, prog = _stage("book_push", 1)
+    ids = prog.ids
+    local = kps.local[kps.index(ids)]
+    from dexforge.keypoints.pose import keypoints_at_pose
+
+    starts, targets = [], []
+    for dy in (0.0, -0.1):
+        st = {n: p.copy() for n, p in poses.items() if built.objects[n].free_qpos_adr is not None}
+        st[prog.object][1] += dy
+        starts.append(st)
+        tp = st[prog.object].copy()
+        tp[0] += 0.1
+        targets.append(keypoints_at_pose(local, tp))
+    task = KeypointTask(scene, kps, prog.object, ids, np.array(targets), False,
+                        TaskConfig(num_envs=4, randomize=False), starts=starts)
+    task.reset()
+    assert task.num_configs == 2 and task.config_of.tolist() == [0, 1, 0, 1]
+    y = task.sim.object_pose(prog.object)[:, 1]
+    assert np.allclose(y[1] - y[0], -0.1, atol=1e-6) and np.allclose(y[2], y[0])
+    assert np.allclose(task.distance(), 0.1, atol=1e-6)  # each world's own target, 10 cm ahead
