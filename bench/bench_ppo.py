@@ -1,6 +1,11 @@
-"""What PPO adds over the primitive priors, per RL stage, on randomized worlds.
+"""PPO benchmarks.
 
-    python bench/bench_ppo.py --task pick_bottle --stage 1 --budgets 0,2000,8000,30000 --num-envs 32
+    python bench/bench_ppo.py [--quick] [--out bench_ppo.json]      # = dexforge bench ppo (dexforge.learn.bench)
+    python bench/bench_ppo.py --prior-ablation --task pick_bottle --stage 1 --budgets 0,2000,8000,30000
+
+The first form writes the throughput and from-scratch rows (see :mod:`dexforge.learn.bench`).
+
+``--prior-ablation``: what PPO adds over the primitive priors, per RL stage, on randomized worlds.
 
 For one task (motion_planning mode, generated with the heuristic backend; a task without randomization gets
 ``bench_policy.BENCH_RANDOMIZATION``) and one RL stage k: the stages before k run with their priors alone
@@ -87,6 +92,20 @@ def _failures(env, ro) -> dict:
 
 
 def main() -> None:
+    if "--prior-ablation" not in sys.argv:
+        ap = argparse.ArgumentParser()
+        ap.add_argument("--quick", action="store_true")
+        ap.add_argument("--no-sb3", action="store_true")
+        ap.add_argument("--work", default=None, help="keep checkpoints / TensorBoard here")
+        ap.add_argument("--out", default="bench_ppo.json")
+        a = ap.parse_args()
+        from dexforge.learn.bench import PPOBenchConfig, run
+
+        res = run(PPOBenchConfig(quick=a.quick, sb3=not a.no_sb3, work=a.work),
+                  log=lambda row: print(json.dumps({k: v for k, v in row.items() if k != "curve"}), flush=True))
+        Path(a.out).write_text(json.dumps(res, indent=2))
+        return
+    sys.argv.remove("--prior-ablation")
     ap = argparse.ArgumentParser()
     ap.add_argument("--task", default="pick_bottle")
     ap.add_argument("--stage", type=int, default=1, help="index of the RL stage to measure")

@@ -39,6 +39,8 @@ class DeltaPoseConfig:
     """Control steps (20 Hz) before a time-out."""
     robot: str = "franka_gripper"
     """Robot id (needs an ``arm`` group and an EE site)."""
+    start_ee: tuple[float, float, float] | None = None
+    """EE site position at reset (world, m; the arm joints come from the IK); None: the robot's home pose."""
     pos_scale: float = 0.03
     """EE translation per control step at action 1 (m)."""
     max_lead: float = 2.0
@@ -82,8 +84,18 @@ class DeltaPoseTask:
         if cfg.episode_steps < 1:
             raise ConfigError("must be >= 1", "episode_steps")
         self.cfg = cfg
-        scene = SceneConfig(name=self.name, robot={"name": cfg.robot}, objects=self.scene_objects(),
+        robot: dict[str, Any] = {"name": cfg.robot}
+        scene = SceneConfig(name=self.name, robot=robot, objects=self.scene_objects(),
                             randomization=self.randomization())
+        if cfg.start_ee is not None:  # arm joints that put the EE at start_ee (same orientation), by the IK
+            probe = BatchSim.from_scene(scene, 1, nthread=1)
+            ik = BatchedDeltaPoseIK(probe.model, probe.layout, DLSSettings(iterations=50))
+            q0 = probe.layout.init_qpos[None].copy()
+            arm_q = ik.solve(q0, np.asarray(cfg.start_ee, dtype=float)[None], probe.ee_pose[:, 3:])[0]
+            names = [probe.model.joint(int(j)).name.split("/")[-1] for j in ik.arm_jnt]
+            robot["init_qpos"] = {nm: float(v) for nm, v in zip(names, arm_q, strict=True)}
+            scene = SceneConfig(name=self.name, robot=robot, objects=self.scene_objects(),
+                                randomization=self.randomization())
         self.sim = BatchSim.from_scene(scene, cfg.num_envs, seed=cfg.seed, nthread=cfg.nthread)
         sim = self.sim
         sim.set_control_mode("both", action_type="delta")

@@ -60,8 +60,10 @@ class PPOConfig:
     """Value-function coefficient (GenDexHand: 0.75)."""
     n_steps: int = 16
     """Rollout length per world between updates (samples per update = n_steps * num_envs)."""
-    batch_size: int = 256
-    """Minibatch size (rsl-rl gets ``num_mini_batches = n_steps * num_envs // batch_size``, at least 1)."""
+    batch_size: int = 1024
+    """Minibatch size (rsl-rl gets ``num_mini_batches = n_steps * num_envs // batch_size``, at least 1). Not in
+    GenDexHand's table; on this CPU an update costs about one minibatch pass per minibatch (N = 64: 1.22 s with
+    256, 0.38 s with 1024 at load 14.7), so the default keeps the update under the rollout's cost."""
     net_arch: list[int] = field(default_factory=lambda: [128, 128])
     """Hidden layers of the policy and value MLPs (small: CPU)."""
     activation: str = "tanh"
@@ -79,8 +81,9 @@ class PPOConfig:
     """Target KL per update for the ``adaptive`` schedule."""
     checkpoint_every: int = 0
     """Write ``checkpoint.pt`` every this many env steps (0: only at the end)."""
-    threads: int = 0
-    """``torch.set_num_threads`` during training (0: leave torch's setting)."""
+    threads: int = 1
+    """``torch.set_num_threads`` during training (0: leave torch's setting). On the shared 2-core CPU 1 is best:
+    an update at N = 64 took 1.2 s with 1 thread and 21 s with 2 (load 14.7; the sim threads compete)."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -20,6 +20,8 @@ GOAL_OFFSET_LO = (0.06, -0.12)
 GOAL_OFFSET_HI = (0.16, 0.12)
 PUSH_HEIGHT = 0.045
 """EE site height above the cube centre when pushing (m): the fingertips sit 0.043 m below the EE site."""
+START_EE = (-0.09, 0.0, 0.07)
+"""EE site at reset (m): behind the cube on the robot's side, fingertips just above the table."""
 SUCCESS_DIST = 0.03
 """Cube-to-goal xy distance counted as placed (m)."""
 
@@ -71,7 +73,7 @@ class PushTask(DeltaPoseTask):
 
 
 def default_config() -> DeltaPoseConfig:
-    return DeltaPoseConfig(episode_steps=60, gripper=False, gripper_hold=-1.0,
+    return DeltaPoseConfig(episode_steps=40, gripper=False, gripper_hold=-1.0, start_ee=START_EE,
                            workspace_lo=(-0.25, -0.3, 0.05), workspace_hi=(0.3, 0.3, 0.3))
 
 
