@@ -43,8 +43,14 @@ def _add_grasp(group: typer.Typer) -> None:
         if algorithm not in ALGORITHMS:
             fail(f"--algorithm must be one of {', '.join(ALGORITHMS)}, got '{algorithm}'")
         pa, da = _vec3(p_act, "--p-act"), _vec3(d_act, "--d-act")
+
+        def line(i, g):  # progress on stderr, so --json output stays clean
+            typer.echo(f"[grasp] {i + 1}/{num} {'ok' if g.feasible else 'infeasible'} {g.seconds:.2f} s "
+                       f"({g.attempts} attempts)", err=True)
+
         try:
-            grasps = synthesize(object_id, pa, da, num=num, seed=seed, config=GraspConfig(algorithm=algorithm, table=table))
+            grasps = synthesize(object_id, pa, da, num=num, seed=seed,
+                                config=GraspConfig(algorithm=algorithm, table=table), progress=line)
         except ValueError as exc:
             fail(str(exc))
         result = {"object": object_id, "grasps": [g.summary() for g in grasps]}

@@ -16,6 +16,7 @@ closed-form IK samples (:mod:`dexforge.grasp.init`); an attempt that ends infeas
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -107,7 +108,8 @@ def activation_site(object_id: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def synthesize(object_id: str, p_act=None, d_act=None, *, num: int = 1, seed: int = 0,
-               config: GraspConfig | None = None, finger: str | None = None) -> list[FunctionalGrasp]:
+               config: GraspConfig | None = None, finger: str | None = None,
+               progress: Callable[[int, FunctionalGrasp], None] | None = None) -> list[FunctionalGrasp]:
     """``num`` functional grasps of ``object_id`` with a finger at ``p_act`` pressing along ``d_act``.
 
     Args:
@@ -119,6 +121,7 @@ def synthesize(object_id: str, p_act=None, d_act=None, *, num: int = 1, seed: in
         seed: RNG seed (deterministic given the seed).
         config: tolerances and budgets.
         finger: force the activation finger (default: random per attempt, as in the paper).
+        progress: called with (index, grasp) after each grasp (the CLI prints a line per grasp).
 
     Returns one grasp per request; a request that found no feasible grasp in ``max_attempts`` returns the
     best infeasible attempt with ``feasible=False``.
@@ -168,6 +171,8 @@ def synthesize(object_id: str, p_act=None, d_act=None, *, num: int = 1, seed: in
             prob, x = fallback
             out.append(_finish(h, prob, x, False, (time.perf_counter() - t0, time.process_time() - c0),
                                cfg.max_attempts, cfg))
+        if progress is not None:
+            progress(len(out) - 1, out[-1])
     return out
 
 
