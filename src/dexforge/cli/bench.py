@@ -74,6 +74,7 @@ def ppo(
     sb3: bool = typer.Option(True, help="Also measure SB3's PPO on the same tasks and budgets."),
     sim_threads: int = typer.Option(2, help="Simulation threads."),
     work: str = typer.Option("", help="Keep run artifacts (checkpoints, TensorBoard) in this directory."),
+    resume: bool = typer.Option(False, "--resume", help="Continue (or just evaluate) the from-scratch runs in --work."),
 ):
     """PPO env steps/s (rollout + update) beside the simulator's rate; success from scratch vs SB3."""
     from dexforge.errors import ConfigError
@@ -91,7 +92,7 @@ def ppo(
     if bad:
         raise ConfigError(f"unknown task(s) {', '.join(bad)} (tasks: {', '.join(load_tasks())})", "--tasks")
     cfg = PPOBenchConfig(quick=quick, num_envs=ns, tasks=names if tasks.strip() else None, sb3=sb3,
-                         sim_threads=sim_threads, work=work or None)
+                         sim_threads=sim_threads, work=work or None, resume=resume)
     out = run(cfg, log=lambda row: typer.echo(str({k: v for k, v in row.items() if k != "curve"}), err=True))
     if json_out:
         echo_json(out)

@@ -18,6 +18,7 @@ Learning rows (``kind: "scratch"``), per registered from-scratch task and traine
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import tempfile
@@ -49,7 +50,7 @@ class PPOBenchConfig:
     """Throughput stages (``joint_delta``, ``delta_pose``)."""
     tasks: tuple[str, ...] | None = None
     """From-scratch tasks (None: reach, push; plus lift unless ``quick``)."""
-    iterations: int = 4
+    iterations: int = 3
     """PPO iterations per throughput row (the first is warm-up)."""
     sim_threads: int = 2
     """Simulation threads."""
@@ -65,6 +66,9 @@ class PPOBenchConfig:
     """Training seed (evaluation worlds use ``seed + 1000``)."""
     work: str | None = None
     """Directory for run artifacts (None: a temporary directory)."""
+    resume: bool = False
+    """Continue the from-scratch dexforge runs found in ``work`` (a finished run is evaluated, not retrained;
+    its ``seconds`` come from its ``training.json``)."""
 
 
 def machine() -> str:
@@ -182,12 +186,15 @@ def scratch_rows(name: str, cfg: PPOBenchConfig, work: Path, log: Callable[[dict
     rows = []
     t0, load0 = time.perf_counter(), _load()
     task = make_task(name, num_envs=n, nthread=cfg.sim_threads, seed=cfg.seed)
-    res = train(task, ppo, work / f"scratch_{name}", total_env_steps=budget, seed=cfg.seed, progress=log is None)
-    r = evaluate(ev, load_policy(work / f"scratch_{name}"))
+    run_dir = work / f"scratch_{name}"
+    res = train(task, ppo, run_dir, total_env_steps=budget, seed=cfg.seed, progress=True, resume=cfg.resume)
+    train_seconds = json.loads((run_dir / "training.json").read_text())["seconds"]
+    r = evaluate(ev, load_policy(run_dir))
     curve = [[int(h["env_steps"]), round(h.get("rollout/success_rate", float("nan")), 3)] for h in res.history]
     rows.append({"kind": "scratch", "task": name, "trainer": "dexforge", "env_steps": res.env_steps,
                  "success_rate": round(r.success_rate, 3), "zero_action_success": round(base, 3),
-                 "episodes": r.episodes, "seconds": round(time.perf_counter() - t0, 1),
+                 "episodes": r.episodes, "train_seconds": round(train_seconds, 1),
+                 "seconds": round(time.perf_counter() - t0, 1), "resumed_steps": res.env_steps - res.new_env_steps,
                  "load": [load0, _load()], "curve": curve[:: max(1, len(curve) // 40)]})
     if log:
         log(rows[-1])
@@ -197,11 +204,12 @@ def scratch_rows(name: str, cfg: PPOBenchConfig, work: Path, log: Callable[[dict
         t0, load0 = time.perf_counter(), _load()
         task = make_task(name, num_envs=n, nthread=cfg.sim_threads, seed=cfg.seed)
         torch.set_num_threads(cfg.torch_threads)
-        pol, _, done = train_sb3(task, ppo, total_env_steps=budget, seed=cfg.seed)
+        pol, train_seconds, done = train_sb3(task, ppo, total_env_steps=budget, seed=cfg.seed)
         r = evaluate(ev, pol)
         rows.append({"kind": "scratch", "task": name, "trainer": "sb3", "env_steps": done,
                      "success_rate": round(r.success_rate, 3), "zero_action_success": round(base, 3),
-                     "episodes": r.episodes, "seconds": round(time.perf_counter() - t0, 1), "load": [load0, _load()]})
+                     "episodes": r.episodes, "train_seconds": round(train_seconds, 1),
+                     "seconds": round(time.perf_counter() - t0, 1), "load": [load0, _load()]})
         if log:
             log(rows[-1])
     return rows
