@@ -185,6 +185,8 @@ def test_cli_generate_refuses_with_nonzero_exit_and_prints_substitutions(tmp_pat
     r = runner.invoke(app, ["generate", "--out", str(tmp_path / "a"), "--instruction", "fold the towel", "--no-render"])
     assert r.exit_code != 0 and "'fold'" in r.output and "--llm" in r.output
     assert not list((tmp_path / "a").glob("*/task.yaml"))
+    r = runner.invoke(app, ["run", "wipe the table with the sponge", "--out", str(tmp_path / "r")])
+    assert r.exit_code != 0 and "'wipe'" in r.output  # `dexforge run` stops before any training
     r = runner.invoke(app, ["generate", "--out", str(tmp_path / "b"), "--instruction", "grab the pear", "--no-render",
                             "--max-refine", "0"])
     assert r.exit_code == 0, r.output
