@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dexforge.errors import ConfigError, DexforgeError
+from dexforge.utils.quat import quat_to_mat as _quat_to_mat
 
 
 @dataclass(frozen=True)
@@ -93,14 +94,6 @@ def default_config(env: str) -> MPCConfig:
 
 
 # --------------------------------------------------------------------------------------------- rotations
-def _quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """[..., 4] (w, x, y, z) unit quaternions -> [..., 3, 3] rotation matrices."""
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
 
 
 def _axis_rot(axis: int, ang: np.ndarray) -> np.ndarray:

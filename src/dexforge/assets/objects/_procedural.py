@@ -28,6 +28,7 @@ from dexforge.assets.objects._spec import (
 )
 from dexforge.assets.objects.base import BuildRequest, ObjectAsset, ObjectInfo
 from dexforge.errors import ConfigError
+from dexforge.utils.quat import quat_mul
 
 Drawer = Callable[[mujoco.MjSpec, mujoco.MjsBody, tuple[float, float, float, float]], None]
 """Draws the object into ``root``; the third argument is the main colour (``req.rgba`` or the default)."""
@@ -104,7 +105,7 @@ def ring_wall(body: mujoco.MjsBody, profile: Sequence[tuple[float, float]], n: i
             th = 2 * math.pi * k / n
             qz = quat_axis_angle((0, 0, 1), th)
             qy = quat_axis_angle((0, 1, 0), alpha)
-            q = _qmul(qz, qy)
+            q = quat_mul(qz, qy).tolist()
             pos = (centre[0] + rm * math.cos(th), centre[1] + rm * math.sin(th), zm)
             geom(body, G.mjGEOM_BOX, (thickness / 2, half_w, length / 2), pos, quat=q, role="collision",
                  density=density, rgba=rgba)
@@ -112,11 +113,6 @@ def ring_wall(body: mujoco.MjsBody, profile: Sequence[tuple[float, float]], n: i
     return count
 
 
-def _qmul(a: Sequence[float], b: Sequence[float]) -> list[float]:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return [w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2]
 
 
 def segment(body: mujoco.MjsBody, gtype: int, p0: Sequence[float], p1: Sequence[float], radius: float,

@@ -32,6 +32,7 @@ from dexforge.assets.robots._mjcf import (
 )
 from dexforge.assets.robots.base import RobotAsset, RobotInfo
 from dexforge.utils.quat import quat_conj, quat_mul
+from dexforge.utils.quat import quat_rotate as _rotate
 
 SOURCE = "authored here from public kinematic facts of the LEAP hand (Shaw et al. 2023; MuJoCo Menagerie leap_hand)"
 LICENSE = "Apache-2.0 (dexforge; MJCF authored from public kinematic facts, no third-party files)"
@@ -126,11 +127,6 @@ def _palm_poses(chain, first_pos) -> list[tuple[np.ndarray, np.ndarray]]:
         quat = quat_mul(quat, np.asarray(q, float))
         poses.append((pos, quat / np.linalg.norm(quat)))
     return poses
-
-
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    qv = np.concatenate([[0.0], v])
-    return quat_mul(quat_mul(q, qv), quat_conj(q))[1:]
 
 
 def _to_local(pose, point) -> np.ndarray:
