@@ -59,3 +59,26 @@ def test_rl_share_says_which_did_the_work():
     out = rl_share(rows)
     assert [(o["stage"], o["did the work"]) for o in out] == [("a", "prior"), ("b", "PPO"), ("c", "both")]
     assert [o["gain"] for o in out] == [0.0, 0.5, 0.3]
+
+
+def test_run_passes_robot_to_generation_and_refuses_an_unknown_prior(tmp_path, monkeypatch):
+    import dexforge.tasks.pipeline as pipeline
+    from dexforge.errors import ConfigError
+    from dexforge.recipes.gendexhand import PolicyError
+    from dexforge.recipes.gendexhand_run import RunOptions, run_instruction
+
+    seen = {}
+
+    def fake_generate(opts):
+        seen["robot"] = opts.robot
+        return type("Summary", (), {"tasks": []})()
+
+    monkeypatch.setattr(pipeline, "generate_tasks", fake_generate)
+    with pytest.raises(PolicyError, match="task generation failed"):
+        run_instruction(RunOptions(instruction="open the cabinet door", out=tmp_path / "run", robot="franka_leap"))
+    assert seen["robot"] == "franka_leap"
+    from dexforge.actions.stage import check_prior
+
+    with pytest.raises(ConfigError, match="unknown prior 'magic'.*tuned, generic, none"):
+        check_prior("magic")
+    assert check_prior(True) == "tuned" and check_prior(False) == "none" and check_prior("generic") == "generic"
