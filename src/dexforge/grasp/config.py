@@ -53,6 +53,11 @@ class GraspConfig:
     """Hand translation box around the IK sample, m."""
     rot_bound: float = 0.6
     """Hand rotation-vector box around the IK sample, rad."""
+    table_pos_bound: float = 0.08
+    """``pos_bound`` when ``table`` is set (measured: flashlight 3/10 -> 7/10 feasible; without the table
+    the wider box made the other objects slower, not better)."""
+    table_rot_bound: float = 1.0
+    """``rot_bound`` when ``table`` is set."""
 
 
 __all__ = ["ALGORITHMS", "GraspConfig"]

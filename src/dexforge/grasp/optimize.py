@@ -82,8 +82,9 @@ class GraspProblem:
 
 
 def _bounds(h: HandObject, s: InitialSample, cfg: GraspConfig) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.concatenate([s.x0[:3] - cfg.pos_bound, np.full(3, -cfg.rot_bound), h.joint_range[:, 0]])
-    hi = np.concatenate([s.x0[:3] + cfg.pos_bound, np.full(3, cfg.rot_bound), h.joint_range[:, 1]])
+    pb, rb = (cfg.table_pos_bound, cfg.table_rot_bound) if cfg.table else (cfg.pos_bound, cfg.rot_bound)
+    lo = np.concatenate([s.x0[:3] - pb, np.full(3, -rb), h.joint_range[:, 0]])
+    hi = np.concatenate([s.x0[:3] + pb, np.full(3, rb), h.joint_range[:, 1]])
     return lo, hi
 
 
