@@ -107,3 +107,25 @@ def test_resume_continues_step_count(tmp_path):
     # a finished stage trains no further
     idle = train_stage(stage, tmp_path / "s", timesteps=800, cfg=_cfg(), progress=False, resume=True)
     assert idle.new_timesteps == 0 and idle.timesteps == again.timesteps
+
+
+def test_stage_task_matches_stage_env_numpy_path():
+    """The tensor adapter gives the same rewards, dones and observations as StageEnv's numpy step."""
+    import torch
+
+    from dexforge.learn.stage_task import StageTask
+
+    a_env, b_env = _reach_stage(num_envs=4, steps=5, action_type="delta"), _reach_stage(num_envs=4, steps=5,
+                                                                                        action_type="delta")
+    task = StageTask(b_env)
+    a_env.reset_worlds(np.arange(4), np.zeros(4, dtype=np.int64))
+    task.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(7):  # crosses the 5-step limit: time-outs and auto-reset
+        act = rng.uniform(-1, 1, (4, task.num_actions))
+        obs_a, rew_a, term_a, trunc_a, *_ = a_env.step(act)
+        obs_b, rew_b, dones_b, extras = task.step(torch.from_numpy(act).float())
+        np.testing.assert_allclose(rew_b.numpy(), rew_a, rtol=1e-5, atol=1e-6)
+        assert (dones_b.numpy() == (term_a | trunc_a)).all()
+        assert (extras["time_outs"].numpy() == trunc_a).all()
+        np.testing.assert_allclose(obs_b.numpy(), obs_a, rtol=1e-5, atol=1e-5)

@@ -15,9 +15,11 @@ CUBE_START = (0.0, 0.0)
 """Nominal cube position (world xy, m); the scene randomizes it by ``START_NOISE``."""
 START_NOISE = 0.03
 """Uniform half-width of the cube's start xy (m)."""
-GOAL_OFFSET_LO = (0.06, -0.12)
-"""Goal offset box from the nominal start (m): ahead of the cube (away from the robot) and to either side."""
-GOAL_OFFSET_HI = (0.16, 0.12)
+GOAL_OFFSET_LO = (0.08, -0.06)
+"""Goal offset box from the nominal start (m): ahead of the cube (away from the robot), up to 6 cm to either
+side (with the start noise, push directions within about ±40° of straight ahead). A ±12 cm band plateaued at
+0.5 training success by 124k env steps."""
+GOAL_OFFSET_HI = (0.15, 0.06)
 PUSH_HEIGHT = 0.045
 """EE site height above the cube centre when pushing (m): the fingertips sit 0.043 m below the EE site."""
 START_EE = (-0.09, 0.0, 0.07)
