@@ -241,19 +241,26 @@ def train(task: VecTask, cfg: PPOConfig | None, out_dir: str | Path, *, total_en
             bar.update(done, row)
             if cfg.checkpoint_every and done - last_ckpt >= cfg.checkpoint_every and done < total_env_steps:
                 _save(out / checkpoint_name, alg, env, done, it, meta)
+                _write_summary(out, task, cfg, seed, done, seconds_before + time.perf_counter() - t0, history)
                 last_ckpt = done
         seconds = time.perf_counter() - t0
         bar.close()
         if writer is not None:
             writer.close()
         _save(out / checkpoint_name, alg, env, done, it, meta)
-        atomic_write_json(out / "training.json", {
-            "env_steps": done, "seconds": seconds_before + seconds, "ppo": cfg.to_dict(), "seed": seed,
-            "num_envs": task.num_envs, "num_obs": task.num_obs, "num_actions": task.num_actions,
-            "max_episode_length": task.max_episode_length, "history": history})
+        _write_summary(out, task, cfg, seed, done, seconds_before + seconds, history)
         return TrainResult(done, done - start, seconds, history)
     finally:
         torch.set_num_threads(old_threads)
+
+
+def _write_summary(out: Path, task: VecTask, cfg: PPOConfig, seed: int, done: int, seconds: float,
+                   history: list[dict[str, float]]) -> None:
+    """``training.json`` (atomic), written with every checkpoint so a killed run resumes with its history."""
+    atomic_write_json(out / "training.json", {
+        "env_steps": done, "seconds": seconds, "ppo": cfg.to_dict(), "seed": seed, "num_envs": task.num_envs,
+        "num_obs": task.num_obs, "num_actions": task.num_actions, "max_episode_length": task.max_episode_length,
+        "history": history})
 
 
 def _writer(path: Path):

@@ -84,5 +84,5 @@ def ppo_config() -> PPOConfig:
                      activation="elu", ent_coef=0.0, log_std_init=-0.7, max_grad_norm=1.0)
 
 
-SCRATCH_TASKS.register("push", ScratchTask(PushTask, default_config, ppo_config, budget=300_000,
+SCRATCH_TASKS.register("push", ScratchTask(PushTask, default_config, ppo_config, budget=200_000,
                                            description="cube to a table target (3 cm), gripper closed"))
