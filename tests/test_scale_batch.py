@@ -130,6 +130,9 @@ def test_ray_batch_retry_and_resume(tmp_path, monkeypatch):
         assert bad.failed == 1 and bad.done == 1
         st = read_status(tmp_path / "b2" / "000_open_the_cabinet_door")
         assert st["status"] == "failed" and st["attempts"] == 2 and "InjectedFault" in st["error"]
+        with pytest.raises(ConfigError, match="GPU"):  # never queued forever on a cluster without one
+            run_batch(BatchOptions(input=g, out=tmp_path / "b3", executor="ray", until="generate",
+                                   gpus_per_task=1), log=lambda m: None)
     finally:
         ray.shutdown()
 

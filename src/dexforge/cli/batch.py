@@ -20,7 +20,8 @@ def register(app: typer.Typer) -> None:
         retries: int = typer.Option(1, "--retries", min=0, help="Extra attempts per failed job."),
         workers: int = typer.Option(None, "--workers", min=1, help="Local pool size (default cores // cpus)."),
         cpus: float = typer.Option(1.0, "--cpus-per-task", help="CPU cores declared per job."),
-        gpus: float = typer.Option(0.0, "--gpus-per-task", help="GPUs declared per job (Ray)."),
+        gpus: float = typer.Option(None, "--gpus-per-task", help="GPUs declared per job (Ray; default 1 with warp)."),
+        sim_backend: str = typer.Option("cpu", "--sim-backend", help="cpu (C threads) | warp (MuJoCo Warp) per job."),
         cache: str = typer.Option("shared", "--cache", help="shared (one sqlite, WAL) | per-task (merged after)."),
         mode: str = typer.Option("motion_planning", "--mode", help="Policy mode of every job."),
         timesteps: int = typer.Option(None, "--timesteps", min=0, help="PPO env steps per RL stage."),
@@ -38,7 +39,11 @@ def register(app: typer.Typer) -> None:
         from dexforge.scale import BatchOptions, run_batch
 
         recipe = {"mode": mode, "timesteps": timesteps, "num_envs": num_envs, "episodes": episodes,
-                  "collect": collect_n, "llm": llm, "seed": seed}
+                  "collect": collect_n, "llm": llm, "seed": seed, "sim_backend": sim_backend}
+        if sim_backend not in ("cpu", "warp"):
+            fail(f"--sim-backend: must be cpu or warp, got {sim_backend!r}")
+        if gpus is None:
+            gpus = 1.0 if sim_backend == "warp" else 0.0
         opts = BatchOptions(input=input, out=out, executor=executor, address=address, until=until, resume=resume,
                             retries=retries, workers=workers, cpus_per_task=cpus, gpus_per_task=gpus, cache=cache,
                             recipe={k: v for k, v in recipe.items() if v is not None})

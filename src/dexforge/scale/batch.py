@@ -63,7 +63,7 @@ class BatchOptions:
     """The batch's model-answer cache (default ``$DEXFORGE_CACHE`` or ``~/.cache/dexforge``)."""
     recipe: dict[str, Any] = field(default_factory=dict)
     """Passed to each job's recipe: ``mode``, ``timesteps``, ``num_envs``, ``episodes``, ``collect``, ``llm``,
-    ``seed``, ``robot``."""
+    ``seed``, ``robot``, ``sim_backend`` (``cpu`` | ``warp``: exported as ``DEXFORGE_SIM_BACKEND`` in the worker)."""
     fail_attempts: dict[str, int] = field(default_factory=dict)
     """Fault injection for tests: job id -> attempts that fail before the job runs."""
 

@@ -18,7 +18,7 @@ import os
 from collections.abc import Callable
 from typing import Any, Protocol
 
-from dexforge.errors import require
+from dexforge.errors import ConfigError, require
 from dexforge.registry import Registry
 from dexforge.scale.jobs import Resources
 
@@ -118,6 +118,11 @@ class RayExecutor:
         self._refs: dict[Any, str] = {}
 
     def submit(self, key: str, fn, args: tuple, resources: Resources) -> None:
+        total = self._ray.cluster_resources()
+        for what, need in (("CPU", resources.num_cpus), ("GPU", resources.num_gpus)):
+            if need > total.get(what, 0.0):  # Ray would queue the job forever
+                raise ConfigError(f"job {key} asks for {need:g} {what} but the Ray cluster has "
+                                  f"{total.get(what, 0.0):g}", "--cpus-per-task" if what == "CPU" else "--gpus-per-task")
         remote = self._remote_fns.get(fn)
         if remote is None:
             remote = self._remote_fns[fn] = self._ray.remote(fn)

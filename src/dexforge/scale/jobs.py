@@ -47,7 +47,7 @@ class JobSpec:
     resources: Resources = field(default_factory=Resources)
     options: dict[str, Any] = field(default_factory=dict)
     """Budget and backend passed to the recipe: ``timesteps``, ``num_envs``, ``episodes``, ``collect``, ``mode``,
-    ``llm``, ``seed``, ``robot``."""
+    ``llm``, ``seed``, ``robot``, ``sim_backend``."""
     fail_attempts: int = 0
     """Fault injection for testing retries and resume: the first ``fail_attempts`` attempts raise
     :class:`InjectedFault` before doing any work. 0 (the default) in every real batch."""

@@ -40,6 +40,8 @@ def execute_job(job: dict[str, Any], job_dir: str, attempt: int, cache_dir: str 
     if attempt <= spec.fail_attempts:
         raise InjectedFault(f"job {spec.id}: injected failure on attempt {attempt} of {spec.fail_attempts}")
     _set_threads(spec.resources.num_cpus)
+    if spec.options.get("sim_backend"):  # BatchSim reads it (as `--sim-backend` sets it for one command)
+        os.environ["DEXFORGE_SIM_BACKEND"] = str(spec.options["sim_backend"])
     if cache_dir:
         os.environ["DEXFORGE_CACHE"] = str(cache_dir)
     out = Path(job_dir)
