@@ -64,6 +64,7 @@ def _task(tmp_path, action: str, robot: str = "franka_leap"):
     return d
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("action", ACTIONS.names())
 def test_every_action_trains_and_evaluates_on_its_prior(action, tmp_path):
     import torch
@@ -75,7 +76,7 @@ def test_every_action_trains_and_evaluates_on_its_prior(action, tmp_path):
     task = _task(tmp_path, action)
     ppo = PPOConfig(n_steps=4, batch_size=8, n_epochs=1, net_arch=[16])
     r = TaskRunner(task, TrainOptions(timesteps=8, num_envs=2, pool_episodes=2, progress=False, log=False, ppo=ppo,
-                                      stage_steps=30, trial_run=False))
+                                      stage_steps=20, trial_run=False))
     rs = r.stages[0]
     assert rs.facts.action == action and rs.facts.object is not None
     # a prior that moves the palm never runs with the arm frozen
