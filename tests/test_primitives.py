@@ -98,10 +98,10 @@ def test_grasp_synergy_and_arc_open_the_cabinet_door():
 
 
 def test_stage_env_residual_on_a_grasp_prior():
-    from dexforge.control.primitives import Grasp
-    from dexforge.learn.ppo import StageEnv
-    from dexforge.rewards import StageCode, StageFacts, load_stage_functions
     from dexforge.actions.codegen import render_obs, render_reward, render_success
+    from dexforge.control.primitives import Grasp
+    from dexforge.learn.stage_env import StageEnv
+    from dexforge.rewards import StageCode, StageFacts, load_stage_functions
 
     sim = _apple_sim()
     f = StageFacts(action="grasp", object="apple")
