@@ -166,11 +166,17 @@ def mode_stages(cfg, mode: str, sim, *, prior: str = "tuned", stage_steps: int =
 
 
 def _action_type(rs: RunStage, opts: TrainOptions, sim) -> str:
+    """``delta`` (joint residuals; every stage with a prior) or ``ee_delta`` (palm-space deltas) for an RL stage
+    without a prior that moves the arm, when ``opts.ee_control`` or the action's ``ActionConfig.action_type``
+    asks for it."""
+    from dexforge.actions import get_action
     from dexforge.sim.control import free_joints
 
     arm = set(sim.layout.groups.get("arm", np.zeros(0)).tolist())
     moves_arm = bool(arm & set(free_joints(sim.layout, rs.control_mode).tolist()))
-    return "ee_delta" if (opts.ee_control and opts.prior == "none" and moves_arm and rs.method == "RL") else "delta"
+    wants = opts.ee_control or (not rs.facts.actions and get_action(rs.facts.action).default_config().action_type
+                                == "ee_delta")
+    return "ee_delta" if (wants and opts.prior == "none" and moves_arm and rs.method == "RL") else "delta"
 
 
 def _targets_for_pool(sim, rs: RunStage, pool: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
