@@ -150,3 +150,17 @@ def test_hesitation_pause_holds_the_door_where_it_is():
     free, _ = collect_door_demos(n_episodes=2, seed=5, keep_failures=True)  # same placements, no perturbation
     opened = free.states[np.arange(2), free.lengths, 28]
     assert np.all(held < 0.3) and np.all(opened > 1.0), (held, opened)
+
+
+def test_gradient_proportional_action_step_is_small_for_weak_gradients_and_clipped():
+    from dexforge.diffusion.planner import guidance_step
+
+    g = torch.zeros(2, 4, 5)  # [B, H, A + S] with A = 2
+    g[0, :, :2], g[1, :, :2] = 1e-3, 10.0  # weak / strong action gradient
+    g[..., 2:] = 3.0
+    st = guidance_step(g, split=2, action_lr=20.0)
+    rms_a = st[..., :2].pow(2).mean((1, 2)).sqrt()  # [B]
+    assert rms_a[0] == pytest.approx(0.02) and rms_a[1] == pytest.approx(1.0)  # 20 * 1e-3; clipped at unit RMS
+    assert st[..., 2:].pow(2).mean((1, 2)).sqrt() == pytest.approx(torch.ones(2))  # states: unit RMS
+    fixed = guidance_step(g, split=2)
+    assert fixed[0, :, :2].pow(2).mean().sqrt() == pytest.approx(1.0)  # block norm blows the weak one up

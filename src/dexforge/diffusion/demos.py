@@ -28,7 +28,8 @@ COLLECTORS: dict[str, str] = {
 
 DEFAULT_EPISODES: dict[str, int] = {"door": 250, "hammer": 20, "relocate": 100, "pen": 30, "block": 20}
 """Attempts per env when ``--episodes`` is not given, sized to the collector's cost and keep rate on the
-2-core CPU: door keeps ~25 % of 250 (reach-and-hold filter, ~1-3 min), relocate ~93 % of 100 (~70 s), pen ~45 %
+2-core CPU: door keeps ~92 % of 250 with the default variety (every attempt that opened the door, labelled;
+~25 % with ``variety=False``, the reach-and-hold filter; 0.25-1.4 s per attempt depending on load), relocate ~93 % of 100 (~70 s), pen ~45 %
 of 30 and block ~70 % of 20 (MPC, ~8-11 CPU s per episode), hammer ~80 % of 20 (MPC, ~27 CPU s per episode)."""
 
 

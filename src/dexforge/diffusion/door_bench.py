@@ -70,8 +70,9 @@ class DoorBenchConfig:
     """Extra overrides for ``ours`` only."""
 
 
-QUICK = DoorBenchConfig()
-"""``dexforge diffuse bench door --quick``."""
+QUICK = DoorBenchConfig(ours_plan={"samples": 8, "select_rollout": 8})
+"""``dexforge diffuse bench door --quick`` (ours: 8 candidates, the one whose 8 executed actions the learned
+dynamics predicts to score lowest is kept; see docs/diffusion.md "Steering")."""
 PAPER = replace(QUICK, methods=tuple(MODEL_OF), tries=3, steps=6000, max_minutes=40.0)
 """``dexforge diffuse bench door`` (the paper's protocol: every method, 10 seeds x 3 tries)."""
 

@@ -49,6 +49,11 @@ class PlanConfig:
     rollout_steps: int = 0
     """Ours: when > 0, evaluate the energy on a learned-dynamics rollout of the first ``rollout_steps``
     planned actions from s_0 (instead of the planned states), so the goal term reaches the actions directly."""
+    action_lr: float = 0.0
+    """Joint model with ``block_norm``: when > 0 the action block takes a plain gradient step
+    ``action_lr * g_a``, clipped to ``guide_scale`` RMS, instead of a fixed ``guide_scale`` RMS step; a weak
+    action gradient (e.g. while the door is latched and no action moves the goal) then moves the actions
+    little instead of being blown up to the full step."""
     guide_until: float = 1.0
     """Fraction of the denoising steps, from the noisiest, that get the guidance update (1: all; 0.5: the
     first half only, so the last steps let the net make states and actions consistent again)."""
@@ -58,16 +63,26 @@ class PlanConfig:
     candidate whose planned states score lowest."""
 
 
-def guidance_step(g: torch.Tensor, split: int = 0) -> torch.Tensor:
+def guidance_step(g: torch.Tensor, split: int = 0, action_lr: float = 0.0) -> torch.Tensor:
     """Unit-RMS direction of an energy gradient ``g`` [B, H, D] (per candidate); with ``split`` > 0 the first
-    ``split`` entries of the last axis (the actions) and the rest (the states) are normalized separately."""
+    ``split`` entries of the last axis (the actions) and the rest (the states) are normalized separately.
+    With ``action_lr`` > 0 the action block is ``action_lr * g_a`` with its RMS clipped to 1 instead."""
+
+    def rms(x):
+        return x.flatten(1).pow(2).mean(1).sqrt()[:, None, None]  # [B, 1, 1]
 
     def unit(x):
-        return x / x.flatten(1).pow(2).mean(1).sqrt().clamp(min=1e-8)[:, None, None]
+        return x / rms(x).clamp(min=1e-8)
 
     if split <= 0:
         return unit(g)
-    return torch.cat([unit(g[..., :split]), unit(g[..., split:])], -1)
+    ga = g[..., :split]
+    if action_lr > 0:
+        ga = action_lr * ga
+        ga = ga / rms(ga).clamp(min=1.0)
+    else:
+        ga = unit(ga)
+    return torch.cat([ga, unit(g[..., split:])], -1)
 
 
 def make_scheduler(name: str, n_train: int, steps: int):
@@ -249,7 +264,8 @@ class Planner:
                         x0 = x0.detach().requires_grad_(True)
                         e = efn(self._split(x0), ctx).sum()
                         (g,) = torch.autograd.grad(e, x0)
-                        step = cfg.guide_scale * guidance_step(g, self.ad if split else 0)  # [B, H, D]
+                        step = cfg.guide_scale * guidance_step(g, self.ad if split else 0,
+                                                               cfg.action_lr / max(cfg.guide_scale, 1e-8))
                         if self.trace is not None and self.kind == "joint":
                             ad = self.ad
                             self.trace.append({"step": i, "grad_rms_actions": float(g[..., :ad].pow(2).mean().sqrt()),
