@@ -8,7 +8,8 @@
   free joint follows the EE every step); the pick itself is scripted, not learned (IKER trains with a
   heuristic grasp too). :meth:`release` lets go and the object settles under physics before scoring.
 * Push mode: the gripper starts at a randomized pre-push pose behind the object (opposite the target
-  direction, ``standoff`` from its extremity) and must push it through contact.
+  direction, ``standoff`` from its extremity, fingertips 2-4 cm above the object's support, the hand's wide
+  axis across the push direction) and must push it through contact.
 * Observation (keypoint mode): EE pose, object pose, the object's keypoints, their targets and the
   differences; (pose mode) EE pose, object pose, target pose, position difference.
 * Domain randomization at every reset: friction, mass, centre of mass, object position and yaw, robot joints.
@@ -224,11 +225,15 @@ class KeypointTask:
             start = np.zeros((n, 3))
             start[:, :2] = c[:, :2] - u * (reach + self.cfg.standoff)[:, None]
             start[:, :2] += self._rng.uniform(-self.cfg.start_noise, self.cfg.start_noise, (n, 2))
-            start[:, 2] = np.clip(c[:, 2], 0.02, 0.06)
+            bottom = c[:, 2] - self._vertical_half(pose)  # the surface the object stands on
+            start[:, 2] = bottom + np.clip(c[:, 2] - bottom, 0.02, 0.04)  # fingertips low on the object
             ee = sim.ee_pose[ids]
+            # yaw the gripper so its wide axis (the hand's y) is across the push direction u
+            yaw = np.stack([quat_from_axis_angle([0, 0, 1], float(a)) for a in np.arctan2(u[:, 1], u[:, 0])])
+            quat = quat_mul(yaw, ee[:, 3:])
             q = sim.get_state()[ids, self._qpos0 : self._qpos0 + sim.model.nq]
-            for _ in range(6):
-                q[:, self.ik.arm_qadr] = self.ik.solve(q, start, ee[:, 3:])
+            for _ in range(8):
+                q[:, self.ik.arm_qadr] = self.ik.solve(q, start, quat)
             t = sim.targets.copy()
             t[np.ix_(ids, self.arm)] = q[:, self.ik.arm_qadr]
             self._write(ids, {int(a): q[:, a] for a in self.ik.arm_qadr})

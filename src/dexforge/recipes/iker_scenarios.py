@@ -132,7 +132,7 @@ def held_out(i: int) -> SceneConfig:
         return _scene(f"held_out_{i}", "put the notebook onto the shelf", objs)
     if i % 3 == 1:
         objs = [{"name": "shoe_box", "asset": "iker/shoe_box", "pos": [0.15, 0.1, 0.0]},
-                {"name": "sneaker", "asset": "iker/shoe_right", "pos": [0.05, -0.25, 0.0]}]
+                {"name": "sneaker", "asset": "iker/shoe_right", "pos": [-0.02, -0.12, 0.0]}]
         return _scene(f"held_out_{i}", "slide the sneaker in front of the shoe box", objs)
     objs = [{"name": "left_shoe", "asset": "iker/shoe_left", "pos": [0.05, 0.3, 0.0], "quat": _yaw(float(rng.uniform(-0.2, 0.2)))},
             {"name": "blue_book", "asset": "iker/book_medium", "pos": [0.12, -0.05, 0.0]}]
