@@ -2,10 +2,11 @@
 
 Throughput rows (``kind: "throughput"``), per stage and N: ``sim_sps`` steps the same :class:`VecTask` (same
 scene, N, control mode, reward and success code, observations) with uniform random actions; ``train_sps`` is
-:func:`dexforge.learn.ppo.train`'s env steps per second over whole iterations (rollout + update, the first
-iteration left out as warm-up); ``ratio = train_sps / sim_sps``; ``sb3_sps`` is SB3's PPO with the same
-hyperparameters on the same task. The sim is measured before and after training and averaged (the machine is
-shared). Stages:
+:func:`dexforge.learn.ppo.train`'s env steps per second over a whole iteration (rollout + update; the first
+iteration is warm-up); ``ratio = train_sps / sim_sps``; ``sb3_sps`` is SB3's PPO, same hyperparameters, same
+task, per whole iteration. The machine is shared, so each rate is the best of its windows (the sim is
+measured before, between and after the trainers; every window is in ``sim_windows_sps``), as ``bench sim``
+keeps the best repetition. Stages:
 
 * ``joint_delta``: a GenDexHand approach stage (``franka_leap`` + apple, control mode ``both``, joint-delta
   actions, palm-to-target reward and success) as :class:`~dexforge.learn.stage_task.StageTask`;
@@ -50,7 +51,7 @@ class PPOBenchConfig:
     """Throughput stages (``joint_delta``, ``delta_pose``)."""
     tasks: tuple[str, ...] | None = None
     """From-scratch tasks (None: reach, push; plus lift unless ``quick``)."""
-    iterations: int = 3
+    iterations: int = 4
     """PPO iterations per throughput row (the first is warm-up)."""
     sim_threads: int = 2
     """Simulation threads."""
@@ -147,24 +148,28 @@ def throughput_row(stage: str, n: int, cfg: PPOBenchConfig, work: Path, ppo: PPO
     steps = ppo.n_steps * n * cfg.iterations
     load0 = _load()
     torch.set_num_threads(cfg.torch_threads)
-    sim_a = sim_rate(task, steps // 2, cfg.seed)
+    sims = [sim_rate(task, steps // 2, cfg.seed)]
     res = train(task, ppo, work / f"tp_{stage}_{n}", total_env_steps=steps, seed=cfg.seed, progress=False)
-    hist = res.history[1:] or res.history
-    secs = sum(h["rollout_seconds"] + h["update_seconds"] for h in hist)
-    roll = sum(h["rollout_seconds"] for h in hist)
-    train_sps = len(hist) * ppo.n_steps * n / secs
-    sim_b = sim_rate(task, steps // 2, cfg.seed + 1)
-    sim_sps = 0.5 * (sim_a + sim_b)
-    row: dict[str, Any] = {"kind": "throughput", "stage": stage, "num_envs": n, "train_sps": round(train_sps, 1),
-                           "sim_sps": round(sim_sps, 1), "ratio": round(train_sps / sim_sps, 3),
-                           "update_share": round(1 - roll / secs, 3), "n_steps": ppo.n_steps,
-                           "batch_size": ppo.batch_size, "n_epochs": ppo.n_epochs}
+    hist = res.history[1:] or res.history  # the first iteration is warm-up
+    it_sps = [h["sps"] for h in hist]
+    update_share = float(np.mean([h["update_seconds"] / (h["rollout_seconds"] + h["update_seconds"]) for h in hist]))
+    sims.append(sim_rate(task, steps // 2, cfg.seed + 1))
+    row: dict[str, Any] = {"kind": "throughput", "stage": stage, "num_envs": n, "train_sps": round(max(it_sps), 1),
+                           "train_sps_mean": round(float(np.mean(it_sps)), 1)}
     if cfg.sb3:
         from dexforge.learn.sb3_compare import train_sb3
 
-        _, s, done = train_sb3(task, ppo, total_env_steps=steps, seed=cfg.seed)
-        row["sb3_sps"] = round(done / s, 1)
-        row["sb3_ratio"] = round(row["sb3_sps"] / sim_sps, 3)
+        secs: list[float] = []
+        train_sb3(task, ppo, total_env_steps=steps, seed=cfg.seed, iteration_seconds=secs)
+        sb3 = [ppo.n_steps * n / s for s in secs[1:] or secs]
+        sims.append(sim_rate(task, steps // 2, cfg.seed + 2))
+        row["sb3_sps"] = round(float(max(sb3)), 1) if sb3 else None
+    sim_sps = max(sims)
+    row.update({"sim_sps": round(sim_sps, 1), "ratio": round(row["train_sps"] / sim_sps, 3),
+                "update_share": round(update_share, 3), "n_steps": ppo.n_steps, "batch_size": ppo.batch_size,
+                "n_epochs": ppo.n_epochs, "sim_windows_sps": [round(x, 1) for x in sims]})
+    if row.get("sb3_sps"):
+        row["sb3_ratio"] = round(float(row["sb3_sps"] / sim_sps), 3)
     row["load"] = [load0, _load()]
     return row
 

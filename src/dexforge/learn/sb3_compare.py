@@ -79,8 +79,27 @@ def make_sb3_vec_env(task: VecTask):
     return TaskVecEnv()
 
 
-def train_sb3(task: VecTask, cfg: PPOConfig, *, total_env_steps: int, seed: int = 0):
-    """SB3 PPO on ``task`` with ``cfg``; returns (policy obs -> actions, seconds, env steps done)."""
+def _iteration_timer():
+    """An SB3 callback recording the wall time of each iteration (rollout start to the next rollout start)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class IterationTimer(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.starts: list[float] = []
+
+        def _on_rollout_start(self) -> None:
+            self.starts.append(time.perf_counter())
+
+        def _on_step(self) -> bool:
+            return True
+
+    return IterationTimer()
+
+
+def train_sb3(task: VecTask, cfg: PPOConfig, *, total_env_steps: int, seed: int = 0, iteration_seconds=None):
+    """SB3 PPO on ``task`` with ``cfg``; returns (policy obs -> actions, seconds, env steps done).
+    ``iteration_seconds``: a list that receives the wall time of each whole iteration but the last."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -95,9 +114,12 @@ def train_sb3(task: VecTask, cfg: PPOConfig, *, total_env_steps: int, seed: int 
                 max_grad_norm=cfg.max_grad_norm, seed=seed, device="cpu", verbose=0,
                 target_kl=None, policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init,
                                                "activation_fn": act})
+    timer = _iteration_timer()
     t0 = time.perf_counter()
-    model.learn(total_timesteps=total_env_steps)
+    model.learn(total_timesteps=total_env_steps, callback=timer)
     seconds = time.perf_counter() - t0
+    if iteration_seconds is not None:
+        iteration_seconds += list(np.diff(timer.starts))
     norm = vec if isinstance(vec, VecNormalize) else None
 
     def policy(obs) -> torch.Tensor:
