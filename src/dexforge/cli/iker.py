@@ -24,6 +24,8 @@ def register(app: typer.Typer) -> None:
             eval_envs: int = typer.Option(16, help="evaluation worlds"),
             max_stages: int = typer.Option(4, help="stage budget (stages + retries)"),
             seed: int = typer.Option(0),
+            static: list[str] = typer.Option([], "--static", help="loose object used as a fixture (its keypoints "
+                                                                   "go on its upward surfaces); repeatable"),
             json_out: bool = typer.Option(False, "--json")):
         """Run IKER: writes metrics.json (success_rate, episodes with final object poses), per-stage
         overlay.png / program.py / policy, and report.html under --out."""
@@ -42,7 +44,8 @@ def register(app: typer.Typer) -> None:
             client = client_for_run(out, llm)
             m = run_iker(instruction, cfg, out, client,
                          IkerConfig(mode=mode, robot=robot or None, num_envs=num_envs, train_steps=train_steps,
-                                    eval_envs=eval_envs, max_stages=max_stages, seed=seed, progress=not json_out))
+                                    eval_envs=eval_envs, max_stages=max_stages, seed=seed, progress=not json_out,
+                                    static=tuple(static)))
         except DexforgeError as exc:
             fail(str(exc))
         if json_out:

@@ -215,7 +215,6 @@ def propose_keypoints(built, data: mujoco.MjData, camera: str, width: int, heigh
         tg = built.table_geom_id
         p = upward_points(model, data, np.array([tg]), cfg)
         p = p[(p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)]
-        # only table points not under any object footprint
         kp = _kmeans_spread(p, cfg.table_keypoints)
         world.append(kp)
         owner += [TABLE] * len(kp)

@@ -52,6 +52,8 @@ class IkerConfig:
     """Training seed; evaluation uses ``seed + 1000``."""
     progress: bool = False
     """PPO progress lines."""
+    static: tuple[str, ...] = ()
+    """Loose objects to treat as fixtures for keypoint proposal (keypoints on their upward surfaces)."""
     init_from: str | None = None
     """Policy directory to start from (policy reuse across configurations of one scenario); None: scratch."""
 
@@ -163,13 +165,14 @@ def run_iker(instruction: str, scene, out_dir, client, cfg: IkerConfig | None = 
     from dexforge.scene.io import save_scene
 
     atomic_write_text(out / "config.yaml", yaml.safe_dump({"instruction": instruction, "scene": "scene.yaml",
-                                                           "iker": {**asdict(cfg), "image_size": list(cfg.image_size)}}))
+                                                           "iker": {**asdict(cfg), "image_size": list(cfg.image_size),
+                                                                    "static": list(cfg.static)}}))
     save_scene(scene, out / "scene.yaml")
     t_start = time.perf_counter()
     built = build_scene(scene)
     data = built.make_data()
     w, h = cfg.image_size
-    kps = propose_keypoints(built, data, IKER_CAMERA.name, w, h)
+    kps = propose_keypoints(built, data, IKER_CAMERA.name, w, h, static=set(cfg.static))
     tracker = KeypointTracker(kps)
     owners = dict(zip(kps.ids, kps.objects, strict=True))
     stages, history, sections, done = [], [], [], False
