@@ -6,7 +6,8 @@ Before training starts, :func:`check_feasibility` plans (with :mod:`dexforge.con
 planner the run uses) from the home pose to the palm goal of every motion-planning stage:
 
 * an approach before a grasp plans, as the run does, to the grasp pose backed off ``STANDOFF_M`` along the
-  palm normal (:func:`dexforge.control.primitives.grasp_pose`);
+  palm normal (:func:`dexforge.control.primitives.grasp_pose`), at the object's handle when it has joints
+  (the run's ``actions.goals.grasp_target`` adds the stage joint's handle the same way);
 * a carry (``move`` of a held object) plans to the palm pose that puts the held object's grasp at the
   destination point, ignoring the held object and the destination;
 * any other target plans to the target pose itself (:func:`dexforge.control.targets.resolve_target_pose`).
@@ -94,8 +95,13 @@ def _goal(sim, item: dict):
     from dexforge.control.primitives import grasp_pose
     from dexforge.control.targets import resolve_target_pose
 
-    tgt = item["target"]
+    tgt = dict(item["target"])
     if item["kind"] == "grasp":
+        obj = str(tgt["object"])
+        joints = list(sim.joint_names(obj)) if obj in sim.layout.objects else []
+        if joints and "handle" not in tgt:  # as the run does (actions.goals.grasp_target + the stage facts' joint)
+            lay = sim.layout.objects[obj]
+            tgt["handle"] = next((j for j, jl in lay.joints.items() if jl.handle_body_id is not None), joints[0])
         pos, quat = grasp_pose(sim, 0, tgt, standoff=STANDOFF_M)
         return pos, quat, list(tgt.get("ignore_objects", ()))
     if item["kind"] == "carry" and item.get("held"):
