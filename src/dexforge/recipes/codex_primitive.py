@@ -14,7 +14,8 @@ step  what happens
 3     grasp pose: the palm moves to the grasp pose (+ residual ``a[32:38]``: 2 cm, 0.15 rad per unit)
 4     close: fingers to ``j_cand + 0.5 * a[:16]``; the non-activation fingers squeeze ``squeeze`` rad further
 5     lift: the palm rises ``lift_height``
-6     move: the palm carries the tool to the goal pose (palm goal = T_goal o T_tool->palm measured after lift)
+6     move: the palm carries the tool to the goal pose (palm goal = T_goal o T_tool->palm measured after lift):
+      arm joints interpolated to the goal's IK solution, then palm-space tracking at the goal
 7     actuate: the activation fingertip is pushed ``press_depth`` along the grounded actuation direction
       (finger Jacobian), or, without one, its flexion joints close ``actuate_close`` rad further
 ====  =================================================================================================
@@ -32,7 +33,7 @@ import mujoco
 import numpy as np
 
 from dexforge.control.primitives import PalmController, PrimitiveConfig
-from dexforge.utils.quat import quat_conj, quat_from_axis_angle_batch, quat_mul, quat_rotate, quat_slerp
+from dexforge.utils.quat import quat_conj, quat_from_axis_angle_batch, quat_mul, quat_rotate
 
 FINGER_GROUP = {"thumb": 0, "index": 1, "middle": 2, "ring": 3}
 """Activation finger -> contact group index (th, ff, mf, rf, lf, palm) and observation code."""
@@ -223,6 +224,21 @@ class GraspMoveActuate:
         axis = np.where(ang[:, None] > 1e-9, rv / np.maximum(ang[:, None], 1e-12), np.array([1.0, 0, 0]))
         return p + dp, quat_mul(q, quat_from_axis_angle_batch(axis, ang))
 
+    def _ik(self, palm_pos: np.ndarray, palm_quat: np.ndarray) -> np.ndarray:
+        """Arm joints [N, A] putting each world's palm at (palm_pos [N, 3], palm_quat [N, 4]), from its
+        current configuration (``control.ik.solve_pose``, joint limits respected)."""
+        from dexforge.control.ik import solve_pose
+
+        sim = self.sim
+        lay = sim.layout
+        state = sim.get_state()
+        out = np.zeros((sim.num_envs, len(self.arm)))
+        for i in range(sim.num_envs):
+            q = solve_pose(sim.model, lay, state[i, self._q_off : self._q_off + sim.model.nq], palm_pos[i],
+                           palm_quat[i])
+            out[i] = q[lay.qpos_adr[self.arm]]
+        return out
+
     def _teleport(self, palm_pos, palm_quat, hand_targets) -> None:
         from dexforge.control.ik import solve_pose
 
@@ -363,9 +379,20 @@ class GraspMoveActuate:
         p_tp = quat_rotate(quat_conj(tq2), pp2 - tp2)
         goal_pq = quat_mul(ep.goal_quat, q_tp)
         goal_pp = ep.goal_pos + quat_rotate(ep.goal_quat, p_tp)
+        # joint-space move to the IK solution of the palm goal (large tool rotations made resolved-rate
+        # tracking diverge near the arm's limits), then palm-space correction at the goal
+        q_start = sim.robot_qpos[:, self.arm].copy()  # [N, A]
+        q_goal = self._ik(goal_pp, goal_pq)
+        ramp = int(0.75 * c.move_steps)
         for s in range(c.move_steps):
-            u = np.full(n, min(1.0, (s + 1) / (0.8 * c.move_steps)))
-            self._track(pp2 + (goal_pp - pp2) * u[:, None], quat_slerp(pq2, goal_pq, u), squeeze_j)
+            if s < ramp:
+                t = sim.robot_qpos_target.copy()
+                t[:, self.arm] = q_start + (q_goal - q_start) * (s + 1) / ramp
+                t[:, self.hand] = squeeze_j
+                sim.set_joint_targets(t)
+                sim.step()
+            else:
+                self._track(goal_pp, goal_pq, squeeze_j)
             rec()
         tp3, tq3 = self._tool_pose()
         eff = tp3 + quat_rotate(tq3, np.broadcast_to(ep.p_eff_obj, tp3.shape))
