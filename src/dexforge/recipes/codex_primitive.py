@@ -151,7 +151,6 @@ def grasp_clearance(built, tool: str, hand_pos, hand_quat, joints, pregrasp_frac
     pose: the arm solved to the grasp palm pose, the hand at the grasp joints and at the pre-grasp joints
     (``joints * pregrasp_fraction``: the posture the hand approaches in). Candidates come from an optimization
     that sees only the hand and the tool, so this is where the table is checked."""
-    from dexforge.control.ik import solve_pose
     from dexforge.sim.layout import layout_from_built
 
     m = built.model
@@ -163,7 +162,7 @@ def grasp_clearance(built, tool: str, hand_pos, hand_quat, joints, pregrasp_frac
     hq = np.asarray(hand_quat, float)
     pq = quat_mul(tq, quat_mul(hq, rel_q))
     pp = tp + quat_rotate(tq, np.asarray(hand_pos, float) + quat_rotate(hq, rel_p))
-    q = solve_pose(m, lay, d.qpos.copy(), pp, pq)
+    q = _solve_or_stay(m, lay, d.qpos.copy(), pp, pq)
     hand = lay.qpos_adr[np.asarray(lay.groups["hand"])]
     robot = set(built.robot.geom_ids.tolist())
     static = {built.table_geom_id, built.floor_geom_id}
@@ -179,6 +178,18 @@ def grasp_clearance(built, tool: str, hand_pos, hand_quat, joints, pregrasp_frac
             if pair & static and pair & robot:
                 pen = max(pen, -float(c.dist))
     return err, pen
+
+
+def _solve_or_stay(model, layout, qpos: np.ndarray, pos, quat) -> np.ndarray:
+    """``solve_pose``, or ``qpos`` unchanged when its QP has no solution (the world then fails the criteria)."""
+    from dexforge.control.ik import solve_pose
+
+    try:
+        return solve_pose(model, layout, qpos, pos, quat)
+    except Exception as exc:  # noqa: BLE001 - mink.NoSolutionFound (mink is an optional extra)
+        if type(exc).__name__ != "NoSolutionFound":
+            raise
+        return np.asarray(qpos, float).copy()
 
 
 def _state_offset(model, bit: int) -> int:
@@ -227,28 +238,23 @@ class GraspMoveActuate:
     def _ik(self, palm_pos: np.ndarray, palm_quat: np.ndarray) -> np.ndarray:
         """Arm joints [N, A] putting each world's palm at (palm_pos [N, 3], palm_quat [N, 4]), from its
         current configuration (``control.ik.solve_pose``, joint limits respected)."""
-        from dexforge.control.ik import solve_pose
-
         sim = self.sim
         lay = sim.layout
         state = sim.get_state()
         out = np.zeros((sim.num_envs, len(self.arm)))
         for i in range(sim.num_envs):
-            q = solve_pose(sim.model, lay, state[i, self._q_off : self._q_off + sim.model.nq], palm_pos[i],
-                           palm_quat[i])
-            out[i] = q[lay.qpos_adr[self.arm]]
+            q0 = state[i, self._q_off : self._q_off + sim.model.nq]
+            out[i] = _solve_or_stay(sim.model, lay, q0, palm_pos[i], palm_quat[i])[lay.qpos_adr[self.arm]]
         return out
 
     def _teleport(self, palm_pos, palm_quat, hand_targets) -> None:
-        from dexforge.control.ik import solve_pose
-
         sim = self.sim
         lay = sim.layout
         state = sim.get_state()
         targets = sim.robot_qpos_target.copy()  # [N, J]
         for i in range(sim.num_envs):
             qpos = state[i, self._q_off : self._q_off + sim.model.nq]
-            q = solve_pose(sim.model, lay, qpos, palm_pos[i], palm_quat[i])
+            q = _solve_or_stay(sim.model, lay, qpos, palm_pos[i], palm_quat[i])
             state[i, self._q_off + lay.qpos_adr[self.arm]] = q[lay.qpos_adr[self.arm]]
             state[i, self._q_off + lay.qpos_adr[self.hand]] = hand_targets[i]
             act = lay.actuator_ids
