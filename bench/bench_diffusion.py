@@ -36,6 +36,7 @@ def main() -> None:
     ap.add_argument("--run", required=True)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--tries", type=int, default=1)
+    ap.add_argument("--seed0", type=int, default=1000, help="first env seed (seed i uses seed0 + 97 i)")
     ap.add_argument("--methods", default=",".join(MODEL_OF))
     ap.add_argument("--tasks", default=",".join(DOOR_TASKS))
     ap.add_argument("--plan", default="{}", help="PlanConfig overrides (JSON) for every method")
@@ -55,6 +56,7 @@ def main() -> None:
     bundle = torch.load(os.path.join(a.run, "model.pt"), weights_only=False)
     methods, tasks = a.methods.split(","), a.tasks.split(",")
     res = {"cpu": cpu_name(), "cores": os.cpu_count(), "loadavg_start": os.getloadavg(), "seeds": a.seeds,
+           "seed0": a.seed0,
            "tries": a.tries, "plan": plan, "ours_plan": ours_plan, "train_config": bundle["config"],
            "train_stats": bundle["stats"], "cells": []}
     t0 = time.time()
@@ -62,7 +64,7 @@ def main() -> None:
         for method in methods:
             cfg = PlanConfig(**{**plan, **(ours_plan if method == "ours" else {})})
             p = Planner(bundle, method, cfg=cfg)
-            r = evaluate(p, get_task(task), seeds=a.seeds, tries=a.tries, keep_episodes=True)
+            r = evaluate(p, get_task(task), seeds=a.seeds, tries=a.tries, seed0=a.seed0, keep_episodes=True)
             r["params"], r["loadavg"] = p.params, os.getloadavg()
             res["cells"].append(r)
             print(json.dumps({k: r[k] for k in ("task", "method", "success_rate", "ghost_l2", "control_hz",
