@@ -111,8 +111,8 @@ def test_return_normalizer_matches_running_variance():
     r1, r2 = torch.tensor([1.0, 3.0]), torch.tensor([2.0, 2.0])
     norm.scale(r1, torch.tensor([False, True]))  # returns [1, 3]; world 1 resets
     out = norm.scale(r2, torch.tensor([False, False]))  # returns [0.5 * 1 + 2, 0 + 2] = [2.5, 2]
-    seen = torch.tensor([1e-4 * 0 + 1.0, 3.0, 2.5, 2.0], dtype=torch.float64)
-    # count-weighted merge with the prior (mean 0, var 1, count 1e-4) ~ the sample variance of what was seen
+    seen = torch.tensor([1.0, 3.0, 2.5, 2.0], dtype=torch.float64)
+    # the count-weighted merge with the prior (mean 0, var 1, count 1e-4) is the variance of what was seen
     assert abs(float(norm.var) - float(seen.var(unbiased=False))) < 1e-3
     torch.testing.assert_close(out, (r2 / torch.sqrt(norm.var)).float())
 
