@@ -22,7 +22,7 @@ def main() -> None:
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default="runs/bench_codex")
-    ap.add_argument("--rl-episodes", type=int, default=256)
+    ap.add_argument("--rl-episodes", type=int, default=512)
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--goal", default="vlm-cem")
     args = ap.parse_args()

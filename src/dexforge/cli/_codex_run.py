@@ -20,7 +20,7 @@ def add_run_command(sub: typer.Typer) -> None:
             trials: int = typer.Option(5, help="randomized placements per candidate"),
             pool: int = typer.Option(3, help="grasps synthesized per kept candidate (unreachable or table-"
                                               "penetrating ones are dropped)"),
-            rl_episodes: int = typer.Option(256, help="PPO budget in episodes (0: the primitive alone)"),
+            rl_episodes: int = typer.Option(512, help="PPO budget in episodes (0: the primitive alone)"),
             seed: int = typer.Option(0),
             no_video: bool = typer.Option(False, "--no-video", help="skip the rollout videos"),
             json_out: bool = typer.Option(False, "--json")):

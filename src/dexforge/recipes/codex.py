@@ -41,7 +41,7 @@ class CodexConfig:
     max_table_pen: float = 0.002
     """m: robot-table penetration at the grasp above which a candidate is dropped."""
     seed: int = 0
-    rl_episodes: int = 256
+    rl_episodes: int = 512
     """PPO budget in episodes (one episode = one primitive execution); 0 = primitive only."""
     rl_num_envs: int = 32
     """Worlds per PPO rollout."""
