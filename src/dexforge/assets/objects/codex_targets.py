@@ -87,7 +87,7 @@ def _draw_toy_sloth(spec, root, rgba):
 def _info(name, category, size, mass, description, tags):
     return ObjectInfo(id=f"codex/{name}", kind="everyday", category=category, size=size, mass=mass,
                       graspable=False, description=description, sites={TARGET_SITE: TARGET_SITE},
-                      fixed_base=True, tags=tags, upright=True)
+                      fixed_base=True, tags=tags)  # fixed: "upright" (a placement rule) does not apply
 
 
 _CATALOG = [
