@@ -19,6 +19,8 @@ SHOE_SIZE = (0.26, 0.10, 0.09)
 """Shoe bounding box (m): length, width, height."""
 RACK_SIZE = (0.30, 0.60, 0.12)
 """Shoe rack (m): depth, width, top-board height (the board the shoes stand on)."""
+RACK_RAIL = 0.024
+"""Height of the back rail above the board (m); the rack's bounding box is ``RACK_SIZE[2] + RACK_RAIL`` tall."""
 SHELF_SIZE = (0.30, 0.56, 0.30)
 """Shelf (m): depth, width, wall height; open top and front, one board at :data:`SHELF_BOARD_Z`."""
 SHELF_BOARD_Z = 0.10
@@ -60,7 +62,7 @@ def _draw_rack(spec, root, rgba):
         for sy in (-1, 1):
             geom(root, G.mjGEOM_BOX, (0.015, 0.015, (H - 0.02) / 2), (sx * (D / 2 - 0.015),
                  sy * (W / 2 - 0.015), (H - 0.02) / 2), rgba=rgba)
-    geom(root, G.mjGEOM_BOX, (0.012, W / 2, 0.012), (D / 2 - 0.012, 0, H + 0.012), rgba=rgba)
+    geom(root, G.mjGEOM_BOX, (0.012, W / 2, RACK_RAIL / 2), (D / 2 - 0.012, 0, H + RACK_RAIL / 2), rgba=rgba)
 
 
 def _draw_shelf(spec, root, rgba):
@@ -97,7 +99,7 @@ for _side, _rgba in (("left", (0.75, 0.2, 0.15, 1)), ("right", (0.15, 0.3, 0.75,
               f"a {_side} sneaker, toe along +x; the {_side} shoe of a pair goes on the {_side} of the other"),
         _shoe(_side), _rgba)
 register_procedural(
-    _info("shoe_rack", "furniture", RACK_SIZE, 6.0, "a low shoe rack; shoes stand on its top board",
+    _info("shoe_rack", "furniture", (*RACK_SIZE[:2], RACK_SIZE[2] + RACK_RAIL), 6.0, "a low shoe rack; shoes stand on its top board",
           tags=("place_on",), graspable=False, fixed_base=True), _draw_rack, (0.55, 0.4, 0.25, 1))
 register_procedural(
     _info("shelf", "furniture", SHELF_SIZE, 8.0, "a small open bookshelf, opening towards -x, one board",
