@@ -29,7 +29,7 @@ class LiftTask(DeltaPoseTask):
         return {"object_pos": START_NOISE}
 
     def default_weights(self) -> dict[str, float]:
-        return {"reach": -0.5, "no_grasp": -0.5, "below": -2.0, "action": -0.01}
+        return {"reach": 0.5, "grasp": 0.5, "lift": 2.0, "action": -0.01}
 
     def cube(self) -> torch.Tensor:
         c = self.sim.torch.object_pos(CUBE).clone()  # [N, 3]
@@ -38,13 +38,13 @@ class LiftTask(DeltaPoseTask):
 
     def terms(self, action: torch.Tensor) -> dict[str, torch.Tensor]:
         c = self.cube()
-        # penalties only (success ends the episode): a positive lift reward capped at the success height pays
-        # more for hovering below it than for succeeding; that version had 0.25 training success at 100k steps
-        reach = torch.tanh(5.0 * torch.linalg.norm(self.ee_pos - c, dim=-1))
+        # positive shaping (unlike reach and push): measured, it reached 0.25 training success at 100k env steps,
+        # where the penalty form (reach/no-grasp/below-height) had 0.00 at 300k
+        reach = 1.0 - torch.tanh(10.0 * torch.linalg.norm(self.ee_pos - c, dim=-1))
         f = self.sim.torch.contact_forces(CUBE)  # [N, 6] th, ff, mf, rf, lf, palm
         grasp = ((f[:, 0] > TOUCH_FORCE) & (f[:, 1] > TOUCH_FORCE)).double()
         height = (c[:, 2] - CUBE_HALF).clamp(0.0, LIFT_HEIGHT) / LIFT_HEIGHT
-        return {"reach": reach, "no_grasp": 1.0 - grasp, "below": 1.0 - height * grasp, "action": (action**2).sum(-1)}
+        return {"reach": reach, "grasp": grasp, "lift": height * grasp, "action": (action**2).sum(-1)}
 
     def success(self) -> torch.Tensor:
         return self.cube()[:, 2] - CUBE_HALF > LIFT_HEIGHT
