@@ -14,7 +14,7 @@ its observation entries (:meth:`observe_task`) and the goals it samples at reset
 base does the IK, auto-reset, time-outs and a one-time ``success_bonus``. Success ends the episode, so the
 shaping terms are distances with negative weights (every step before success costs; ending early pays):
 measured on reach, positive shaping plus a remaining-steps bonus reached 0.36-0.44 success at 80k env steps,
-distance penalties 1.00 at 60k (deterministic policy, 64 fresh worlds).
+distance penalties 1.00 at 60k (deterministic policy, 64 fresh worlds). Lift is the exception (see its module).
 """
 
 from __future__ import annotations
