@@ -23,6 +23,10 @@ def register(app: typer.Typer) -> None:
                                                                   "(`dexforge assets` lists the registry)."),
         resume: bool = typer.Option(False, "--resume", help="Continue a run in OUT, skipping finished tasks."),
         no_render: bool = typer.Option(False, "--no-render", help="Skip the per-round PNG renders."),
+        executor: str = typer.Option(None, "--executor",
+                                     help="Build the proposed tasks in parallel: local (process pool) | ray."),
+        address: str = typer.Option(None, "--address", help="Ray cluster address (with --executor ray)."),
+        workers: int = typer.Option(None, "--workers", min=1, help="Local pool size (default: the cores)."),
         json_out: bool = typer.Option(False, "--json"),
     ):
         """Propose, configure, render-and-refine and decompose NUM tasks into OUT/<task_name>/."""
@@ -41,7 +45,13 @@ def register(app: typer.Typer) -> None:
                 typer.echo(f"[{t.index + 1}/{num}] {t.task_dir or '-'}: {state}")
 
         try:
-            summary = generate_tasks(opts, on_task=_line)
+            build_map = None
+            if executor is not None:
+                from dexforge.scale.generate import executor_build_map
+
+                build_map = executor_build_map(executor, address=address, workers=workers,
+                                               log=lambda m: typer.echo(m, err=True))
+            summary = generate_tasks(opts, on_task=_line, build_map=build_map)
         except DexforgeError as exc:
             fail(str(exc))
         m = summary.metrics()

@@ -124,11 +124,25 @@ def write_task(task_dir: Path, cfg: SceneConfig) -> Path:
     return save_scene(cfg, task_dir / "task.yaml")
 
 
+def task_seed(opts: GenerateOptions, index: int) -> int:
+    return opts.seed * 100003 + index
+
+
 def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dict], used: list[dict],
                  taken: set[str], novelty=None) -> TaskOutcome:
+    """Propose task ``index`` and build it (configure, render-and-refine, decompose, write)."""
     t0 = time.perf_counter()
+    proposal, task_dir = propose_one(client, index, opts, library=library, used=used, taken=taken, novelty=novelty)
+    return build_task(client, index, opts, proposal, task_dir, library=library, t0=t0)
+
+
+def propose_one(client, index: int, opts: GenerateOptions, *, library: list[dict], used: list[dict],
+                taken: set[str], novelty=None) -> tuple[Proposal, Path]:
+    """The proposal of task ``index`` and its (new, named) task directory with ``proposal.json``. A proposal
+    depends only on the earlier proposals (``used``, ``novelty``), so a batch can propose every task first and
+    build them in parallel (``generate_tasks(build_map=...)``)."""
     robot = robot_context(opts.robot)
-    seed = opts.seed * 100003 + index
+    seed = task_seed(opts, index)
     pending = opts.out / ".pending" / "transcript.jsonl"  # the proposal comes before the task dir is named
     if pending.exists():
         pending.unlink()
@@ -148,6 +162,17 @@ def generate_one(client, index: int, opts: GenerateOptions, *, library: list[dic
         pending.unlink()
     client.set_transcript(task_dir / "transcript.jsonl")
     atomic_write_json(task_dir / "proposal.json", proposal.model_dump(mode="json"))
+    return proposal, task_dir
+
+
+def build_task(client, index: int, opts: GenerateOptions, proposal: Proposal, task_dir: Path, *,
+               library: list[dict], t0: float | None = None) -> TaskOutcome:
+    """Configure, render-and-refine and decompose a proposed task into ``task_dir`` (``task.yaml``,
+    ``summary.json``, ...). Runs in-process or in a worker of an executor."""
+    t0 = time.perf_counter() if t0 is None else t0
+    robot = robot_context(opts.robot)
+    seed = task_seed(opts, index)
+    client.set_transcript(task_dir / "transcript.jsonl")
     by_id = {o["id"]: o for o in library}
     objects = {o.asset: by_id[o.asset] for o in proposal.objects}
     cfg, selection = configure_scene(client, proposal, objects=objects, robot=robot, seed=seed)
@@ -215,8 +240,14 @@ def _load_finished(out: Path) -> dict[int, tuple[TaskOutcome, dict]]:
     return done
 
 
-def generate_tasks(opts: GenerateOptions, *, client=None, on_task=None) -> RunSummary:
-    """Generate ``opts.num`` tasks under ``opts.out`` (resuming finished ones when ``opts.resume``)."""
+def generate_tasks(opts: GenerateOptions, *, client=None, on_task=None, build_map=None) -> RunSummary:
+    """Generate ``opts.num`` tasks under ``opts.out`` (resuming finished ones when ``opts.resume``).
+
+    ``build_map(opts, items)``, when given, builds the proposed tasks elsewhere (``dexforge.scale.generate`` runs
+    them on a process pool or Ray): every task is proposed first, in order, with the same novelty selection as the
+    sequential run, then ``build_map`` receives ``[(index, proposal, task_dir), ...]`` and yields
+    ``(index, TaskOutcome | Exception)`` as builds end.
+    """
     from dexforge.fm import get_client
 
     out = Path(opts.out)
@@ -243,6 +274,8 @@ def generate_tasks(opts: GenerateOptions, *, client=None, on_task=None) -> RunSu
         novelty = NoveltyScorer(use_encoder=opts.novelty_encoder)
         for u in used:
             novelty.add(u["description"])
+    if build_map is not None:
+        return _generate_mapped(opts, client, library, finished, used, taken, novelty, summary, on_task, build_map)
     for i in range(opts.num):
         if i in finished:
             summary.tasks.append(finished[i][0])
@@ -268,6 +301,41 @@ def generate_tasks(opts: GenerateOptions, *, client=None, on_task=None) -> RunSu
         if on_task is not None:
             on_task(outcome)
     client.set_transcript(None)
+    atomic_write_json(out / "metrics.json", {**summary.metrics(), "usage": client.usage_totals})
+    return summary
+
+
+def _error_outcome(index: int, exc: BaseException, seconds: float = 0.0) -> TaskOutcome:
+    return TaskOutcome(index=index, task_dir="", task_name="", passed_before=False, passed_after=False,
+                       rounds=0, seconds=round(seconds, 3), error=f"{type(exc).__name__}: {exc}"
+                       if not isinstance(exc, TaskGenError) else str(exc))
+
+
+def _generate_mapped(opts, client, library, finished, used, taken, novelty, summary, on_task, build_map):
+    """``generate_tasks`` with the builds handed to ``build_map`` (see there)."""
+    out = Path(opts.out)
+    items = []
+    for i in range(opts.num):
+        if i in finished:
+            summary.tasks.append(finished[i][0])
+            continue
+        proposal, task_dir = propose_one(client, i, opts, library=library, used=used, taken=taken, novelty=novelty)
+        used.append({"template": proposal.template, "assets": [o.asset for o in proposal.objects],
+                     "task_name": proposal.task_name, "description": proposal.description})
+        if novelty is not None:
+            novelty.add(proposal.description)
+        items.append((i, proposal, task_dir))
+        progress(f"[generate] proposed {i + 1}/{opts.num}: {task_dir.name}")
+    client.set_transcript(None)
+    for i, res in build_map(opts, items):
+        outcome = res if isinstance(res, TaskOutcome) else _error_outcome(i, res)
+        summary.tasks.append(outcome)
+        if outcome.task_dir:
+            _append_transcript(out, out / outcome.task_dir)
+        summary.tasks.sort(key=lambda t: t.index)
+        atomic_write_json(out / "metrics.json", {**summary.metrics(), "usage": client.usage_totals})
+        if on_task is not None:
+            on_task(outcome)
     atomic_write_json(out / "metrics.json", {**summary.metrics(), "usage": client.usage_totals})
     return summary
 
