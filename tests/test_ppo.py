@@ -42,7 +42,7 @@ def _reach_fns():
 
 
 def _reach_stage(num_envs=16, steps=20, action_type="ee_delta"):
-    from dexforge.learn.ppo import StageEnv
+    from dexforge.learn.stage_env import StageEnv
     from dexforge.scene.config import SceneConfig
     from dexforge.sim import BatchSim
 

@@ -32,9 +32,7 @@ from typing import Any
 import torch
 
 from dexforge.errors import ConfigError
-from dexforge.learn.stage_env import StageEnv, refreeze  # noqa: F401 - re-exported (recipes, eval)
 from dexforge.learn.vec_task import VecTask
-from dexforge.sim.safe_step import safe_step  # noqa: F401 - re-exported until rewards.codegen imports sim.safe_step
 from dexforge.utils.io import atomic_write_json
 
 CHECKPOINT = "checkpoint.pt"

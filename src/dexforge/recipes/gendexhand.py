@@ -18,7 +18,7 @@ Task directory layout (under ``TASK_DIR/policy/<mode>/``)::
 
     config.yaml  metrics.json  transcript.jsonl
     <k>_<stage>/code.json, reward.py, evaluate.py, obs_extra.py   accepted code + attempts
-    <k>_<stage>/model.zip, vecnormalize.pkl, training.json, tb/    RL stages
+    <k>_<stage>/model.zip, training.json, tb/    RL stages (model.zip: a torch checkpoint)
     <k>_<stage>/end_states.npy, stage.json                          successful end states, counts
 """
 

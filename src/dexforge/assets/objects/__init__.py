@@ -13,9 +13,11 @@ def get_object(object_id: str) -> ObjectAsset:
 
 
 def _load_builtin() -> None:
-    from dexforge.assets.objects import catalog  # noqa: F401
-    from dexforge.assets.objects import codex_targets  # noqa: F401
-    from dexforge.assets.objects import iker_assets  # noqa: F401
+    from dexforge.assets.objects import (
+        catalog,  # noqa: F401
+        codex_targets,  # noqa: F401
+        iker_assets,  # noqa: F401
+    )
 
 
 _load_builtin()
