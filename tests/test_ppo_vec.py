@@ -131,3 +131,18 @@ def test_contract_errors_name_the_field():
         check_step_output(task, (obs, rew, dones, {**extras, "time_outs": torch.zeros(4)}))
     with pytest.raises(ConfigError, match="ppo.n_steps"):
         _cfg(n_steps=0).validate()
+
+
+def test_zero_init_actor_starts_at_the_prior():
+    """A residual stage's untrained policy outputs exactly 0 (the prior alone); the default init does not."""
+    from dexforge.learn.ppo import _build
+    from dexforge.learn.rsl_glue import make_rsl_env
+
+    env = make_rsl_env(PointReach(n=8), normalize_reward=False, gamma=0.95)
+    obs = env.get_observations()
+    torch.manual_seed(0)
+    zero = _build(env, _cfg(zero_init_actor=True)).actor(obs)
+    torch.manual_seed(0)
+    default = _build(env, _cfg()).actor(obs)
+    assert zero.shape == (8, 2) and torch.count_nonzero(zero) == 0
+    assert default.abs().max() > 1e-3

@@ -68,6 +68,11 @@ class PPOConfig:
     """Hidden activation (rsl-rl names: tanh, elu, relu...)."""
     log_std_init: float = -1.0
     """Initial log standard deviation of the Gaussian policy (exp(-1) ~ 0.37 of the action range)."""
+    zero_init_actor: bool = False
+    """Zero the actor's output layer, so the initial mean action is exactly 0. For a residual stage the untrained
+    policy is then the primitive prior itself (residual policy learning); ``train_stage`` turns it on whenever
+    the stage has a prior. Measured: with the default initialization, a drawer grasp whose prior alone succeeded
+    in 63/64 worlds succeeded in 0/64 after 2,000 PPO steps (a random non-zero residual on every step)."""
     max_grad_norm: float = 0.5
     """Gradient clipping."""
     normalize: bool = True
@@ -138,7 +143,18 @@ def _build(env, cfg: PPOConfig):
     from rsl_rl.algorithms import PPO
 
     with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints the models
-        return PPO.construct_algorithm(env.get_observations(), env, rsl_config(cfg, env.num_envs), "cpu")
+        alg = PPO.construct_algorithm(env.get_observations(), env, rsl_config(cfg, env.num_envs), "cpu")
+    if cfg.zero_init_actor:
+        zero_output_layer(alg.actor)
+    return alg
+
+
+def zero_output_layer(model: torch.nn.Module) -> None:
+    """Zero the weights and bias of ``model``'s last linear layer (the action mean; the log-std is separate)."""
+    last = [m for m in model.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.zero_()
 
 
 class _Progress:

@@ -10,7 +10,7 @@ Stage directory layout::
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -48,9 +48,9 @@ def train_stage(stage: StageEnv, stage_dir: str | Path, *, timesteps: int, cfg: 
     if timesteps < 0:
         raise ConfigError("must be >= 0", "timesteps")
     cfg = cfg or PPOConfig()
+    if getattr(stage, "prior", None) is not None and not cfg.zero_init_actor:
+        cfg = replace(cfg, zero_init_actor=True)  # the untrained residual policy is the prior itself
     if checkpoint_every:
-        from dataclasses import replace
-
         cfg = replace(cfg, checkpoint_every=checkpoint_every)
     res = train(StageTask(stage), cfg, stage_dir, total_env_steps=timesteps, seed=seed, resume=resume,
                 progress=progress, checkpoint_name=STAGE_CHECKPOINT)
