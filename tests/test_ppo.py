@@ -22,23 +22,9 @@ def _one_thread():
 
 def _reach_fns():
     """A hand-written reach stage (the contract of generated code): palm to the target pose."""
-    import torch
+    from dexforge.learn.bench import approach_stage_functions
 
-    from dexforge.rewards.codegen import StageFunctions
-
-    def reward(env, action):
-        d = torch.linalg.norm(env.palm_pos - env.target_pos, dim=-1)  # [N]
-        terms = {"reach": 1.0 - torch.tanh(10.0 * d), "action": (action**2).sum(-1)}
-        return terms["reach"] - 0.01 * terms["action"], terms
-
-    def success(env):
-        d = torch.linalg.norm(env.palm_pos - env.target_pos, dim=-1)
-        return {"success": d < 0.02, "fail": torch.zeros_like(d, dtype=torch.bool)}
-
-    def obs(env):
-        return {"to_target": env.target_pos - env.palm_pos}
-
-    return StageFunctions(reward, success, obs, {"reach": 1.0, "action": -0.01})
+    return approach_stage_functions()
 
 
 def _reach_stage(num_envs=16, steps=20, action_type="ee_delta"):

@@ -19,6 +19,15 @@ import numpy as np
 from dexforge.errors import ConfigError, require
 
 
+def arm_indices(layout) -> tuple[np.ndarray, np.ndarray]:
+    """The ``arm`` group's robot-joint indices [A] and their qpos addresses [A]; an error without an arm."""
+    arm = layout.groups.get("arm")
+    if arm is None or len(arm) == 0:
+        raise ConfigError("palm/EE pose IK needs a robot with an 'arm' joint group", "robot")
+    arm = np.asarray(arm, dtype=np.int64)
+    return arm, np.asarray(layout.qpos_adr[arm], dtype=np.int64)
+
+
 @dataclass(frozen=True)
 class IKSettings:
     """Differential IK settings."""
@@ -45,14 +54,9 @@ class MinkPoseIK:
 
     def __init__(self, model: mujoco.MjModel, layout, settings: IKSettings | None = None):
         mink = require("mink", "planning")
-        arm = layout.groups.get("arm")
-        if arm is None or len(arm) == 0:
-            raise ConfigError("palm/EE pose IK needs a robot with an 'arm' joint group", "robot")
         self.settings = settings or IKSettings()
-        self.model = model
-        self.layout = layout
-        self.arm = np.asarray(arm, dtype=np.int64)
-        self.arm_qadr = layout.qpos_adr[self.arm]
+        self.model, self.layout = model, layout
+        self.arm, self.arm_qadr = arm_indices(layout)
         arm_dofs = set(layout.dof_adr[self.arm].tolist())
         self._frozen = [d for d in range(model.nv) if d not in arm_dofs]
         self._config = mink.Configuration(model)
@@ -143,14 +147,9 @@ class BatchedDeltaPoseIK:
     """Radians per control step at action 1 (axis-angle, entries 3..5)."""
 
     def __init__(self, model: mujoco.MjModel, layout, settings: DLSSettings | None = None):
-        arm = layout.groups.get("arm")
-        if arm is None or len(arm) == 0:
-            raise ConfigError("palm/EE pose IK needs a robot with an 'arm' joint group", "robot")
         self.settings = settings or DLSSettings()
-        self.model = model
-        self.layout = layout
-        self.arm = np.asarray(arm, dtype=np.int64)
-        self.arm_qadr = np.asarray(layout.qpos_adr[self.arm], dtype=np.int64)  # [A]
+        self.model, self.layout = model, layout
+        self.arm, self.arm_qadr = arm_indices(layout)  # [A] robot-joint indices, [A] qpos addresses
         self.site = int(layout.ee_site_id)
         chain = []
         b = int(model.site_bodyid[self.site])
