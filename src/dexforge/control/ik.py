@@ -19,6 +19,17 @@ import numpy as np
 from dexforge.errors import ConfigError, require
 
 
+def delta_pose_target(pose: np.ndarray, dpos: np.ndarray, drot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Target (pos [N, 3], quat [N, 4]) of EE ``pose`` [N, 7] moved by world-frame ``dpos`` [N, 3] (m) and
+    axis-angle ``drot`` [N, 3] (rad), the rotation applied on the left (world frame)."""
+    from dexforge.utils.quat import quat_from_axis_angle_batch, quat_mul
+
+    angle = np.linalg.norm(drot, axis=-1, keepdims=True)  # [N, 1]
+    axis = np.where(angle > 1e-12, drot / np.maximum(angle, 1e-12), np.array([1.0, 0.0, 0.0]))  # [N, 3]
+    dq = quat_from_axis_angle_batch(axis, angle[:, 0])  # [N, 4]
+    return pose[:, :3] + dpos, quat_mul(dq, pose[:, 3:])
+
+
 def arm_indices(layout) -> tuple[np.ndarray, np.ndarray]:
     """The ``arm`` group's robot-joint indices [A] and their qpos addresses [A]; an error without an arm."""
     arm = layout.groups.get("arm")
@@ -92,12 +103,7 @@ class MinkPoseIK:
     def solve_delta(self, qpos: np.ndarray, pose: np.ndarray, dpos: np.ndarray, drot: np.ndarray) -> np.ndarray:
         """Arm joint values [n, A] for the current EE ``pose`` [n, 7] moved by world-frame ``dpos`` [n, 3] (m)
         and axis-angle ``drot`` [n, 3] (rad)."""
-        from dexforge.utils.quat import quat_mul
-
-        angle = np.linalg.norm(drot, axis=-1, keepdims=True)  # [n, 1]
-        axis = np.where(angle > 1e-12, drot / np.maximum(angle, 1e-12), np.array([1.0, 0.0, 0.0]))
-        dq = np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], -1)  # [n, 4]
-        return self.solve(qpos, pose[:, :3] + dpos, quat_mul(dq, pose[:, 3:]))
+        return self.solve(qpos, *delta_pose_target(pose, dpos, drot))
 
 
 def solve_pose(
@@ -252,12 +258,7 @@ class BatchedDeltaPoseIK:
     def solve_delta(self, qpos: np.ndarray, pose: np.ndarray, dpos: np.ndarray, drot: np.ndarray) -> np.ndarray:
         """Arm joint values [N, A] for the current EE ``pose`` [N, 7] moved by world-frame ``dpos`` [N, 3] (m)
         and axis-angle ``drot`` [N, 3] (rad)."""
-        from dexforge.utils.quat import quat_mul
-
-        angle = np.linalg.norm(drot, axis=-1, keepdims=True)  # [N, 1]
-        axis = np.where(angle > 1e-12, drot / np.maximum(angle, 1e-12), np.array([1.0, 0.0, 0.0]))
-        dq = np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], -1)  # [N, 4]
-        return self.solve(qpos, pose[:, :3] + dpos, quat_mul(dq, pose[:, 3:]))
+        return self.solve(qpos, *delta_pose_target(pose, dpos, drot))
 
 
 def _homog(pos, quat) -> np.ndarray:
