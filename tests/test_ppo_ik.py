@@ -52,7 +52,7 @@ def test_forward_kinematics_and_jacobian_match_mujoco(robot):
 
 
 def test_mat_to_quat_round_trip_including_half_turns():
-    from dexforge.control.ik import mat_to_quat
+    from dexforge.utils.quat import quat_from_mat as mat_to_quat
 
     rng = np.random.default_rng(3)
     q = rng.normal(size=(200, 4))
@@ -65,6 +65,7 @@ def test_mat_to_quat_round_trip_including_half_turns():
     err = np.minimum(np.abs(r - q).max(1), np.abs(r + q).max(1))
     assert err.max() < 1e-12
     assert (r[:, 0] >= 0).all()
+    np.testing.assert_allclose(mat_to_quat(mats[5].reshape(3, 3)), r[5])  # one [3, 3] matrix -> [4]
 
 
 def test_delta_solve_reaches_target_in_all_worlds(franka):

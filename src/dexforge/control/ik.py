@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from dexforge.errors import ConfigError, require
+from dexforge.utils.quat import quat_from_mat
 
 
 def delta_pose_target(pose: np.ndarray, dpos: np.ndarray, drot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -231,7 +232,7 @@ class BatchedDeltaPoseIK:
                 jac[:, 3:, c] = axis_w
             else:
                 jac[:, :3, c] = axis_w
-        return p, mat_to_quat(rot), jac
+        return p, quat_from_mat(rot), jac
 
     # ------------------------------------------------------------------------------------- solves
     def solve(self, qpos: np.ndarray, target_pos: np.ndarray, target_quat: np.ndarray) -> np.ndarray:
@@ -270,25 +271,6 @@ def _homog(pos, quat) -> np.ndarray:
         t[:3, :3] = quat_to_mat(np.asarray(quat, dtype=float))
     t[:3, 3] = pos
     return t
-
-
-def mat_to_quat(mat: np.ndarray) -> np.ndarray:
-    """Rotation matrices [N, 3, 3] -> unit quaternions [N, 4] (w-first, w >= 0), vectorised Shepperd's method:
-    each row uses the candidate built from its largest of (w, x, y, z), so no division by a small number."""
-    r = mat
-    d0, d1, d2 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
-    a, b, c = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
-    e, f, g = r[:, 0, 1] + r[:, 1, 0], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 2] + r[:, 2, 1]
-    cand = np.stack([
-        np.stack([1 + d0 + d1 + d2, a, b, c], -1),
-        np.stack([a, 1 + d0 - d1 - d2, e, f], -1),
-        np.stack([b, e, 1 - d0 + d1 - d2, g], -1),
-        np.stack([c, f, g, 1 - d0 - d1 + d2], -1),
-    ], 1)  # [N, 4 candidates, 4]
-    k = np.argmax(np.einsum("nii->ni", cand), axis=-1)  # [N] candidate with the largest 4 * component^2
-    q = np.take_along_axis(cand, k[:, None, None], 1)[:, 0]  # [N, 4]
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return q * np.where(q[:, :1] < 0, -1.0, 1.0)
 
 
 DeltaPoseIK = BatchedDeltaPoseIK

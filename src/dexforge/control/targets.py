@@ -43,6 +43,7 @@ import mujoco
 import numpy as np
 
 from dexforge.errors import ConfigError
+from dexforge.utils.quat import quat_from_mat
 
 APPROACHES = ("top", "side", "front")
 ANCHORS = ("center", "top", "origin")
@@ -138,12 +139,6 @@ def approach_frame(normal: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
     return np.stack([x, y, z], axis=1)
 
 
-def _mat_to_quat(mat: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(mat, dtype=float).reshape(9))
-    return q / np.linalg.norm(q)
-
-
 def resolve_target_pose(built, data: mujoco.MjData, target: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     """Palm target (pos [3], quat [4] wxyz) in the world frame for a stage ``target`` dict.
 
@@ -188,4 +183,4 @@ def resolve_target_pose(built, data: mujoco.MjData, target: Mapping[str, Any]) -
     if yaw:
         c, s = np.cos(yaw), np.sin(yaw)
         rot = rot @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return pos, _mat_to_quat(rot)
+    return pos, quat_from_mat(rot)

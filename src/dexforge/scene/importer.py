@@ -14,18 +14,16 @@ import os
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from dexforge.errors import ConfigError
 from dexforge.scene.config import NAME_RE, SceneConfig
+from dexforge.utils.quat import quat_from_mat
 
 
 def mat_to_quat(R: np.ndarray) -> list[float]:
-    """Unit quaternion [w, x, y, z] (w >= 0) of a rotation matrix [3, 3] (``mujoco.mju_mat2Quat``)."""
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
-    return (q if q[0] >= 0 else -q).tolist()
+    """Unit quaternion [w, x, y, z] (w >= 0) of a rotation matrix [3, 3], as a list (``utils.quat``)."""
+    return quat_from_mat(R).tolist()
 
 
 def _pose(T: Any, where: str) -> tuple[np.ndarray, np.ndarray]:

@@ -96,3 +96,25 @@ def quat_slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
     b = np.where(s > 1e-6, np.sin(u * th) / np.maximum(s, 1e-9), u)
     q = a * q0 + b * q1
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quat_from_mat(mat: np.ndarray) -> np.ndarray:
+    """Rotation matrices [..., 3, 3] -> unit quaternions [..., 4] (w >= 0), vectorised Shepperd's method:
+    each entry uses the candidate built from its largest of (w, x, y, z), so no division by a small number."""
+    r = np.asarray(mat, dtype=float)
+    lead = r.shape[:-2]
+    r = r.reshape(-1, 3, 3)
+    d0, d1, d2 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
+    a, b, c = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
+    e, f, g = r[:, 0, 1] + r[:, 1, 0], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 2] + r[:, 2, 1]
+    cand = np.stack([
+        np.stack([1 + d0 + d1 + d2, a, b, c], -1),
+        np.stack([a, 1 + d0 - d1 - d2, e, f], -1),
+        np.stack([b, e, 1 - d0 + d1 - d2, g], -1),
+        np.stack([c, f, g, 1 - d0 - d1 + d2], -1),
+    ], 1)  # [M, 4 candidates, 4]
+    k = np.argmax(np.einsum("nii->ni", cand), axis=-1)  # [M] candidate with the largest 4 * component^2
+    q = np.take_along_axis(cand, k[:, None, None], 1)[:, 0]  # [M, 4]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    q = q * np.where(q[:, :1] < 0, -1.0, 1.0)
+    return q.reshape(*lead, 4)
