@@ -40,6 +40,29 @@ def arm_indices(layout) -> tuple[np.ndarray, np.ndarray]:
     return arm, np.asarray(layout.qpos_adr[arm], dtype=np.int64)
 
 
+def mink_arm_problem(mink, model: mujoco.MjModel, site: str, arm_dofs, *, position_cost: float,
+                     orientation_cost: float, lm_damping: float = 0.0):
+    """mink's pieces for moving only the arm: a frame task on ``site``, the joint-limit constraint, and every
+    DoF outside ``arm_dofs`` (dof addresses) frozen exactly. Returns (task, limits, constraints)."""
+    keep = {int(d) for d in np.asarray(arm_dofs).ravel()}
+    frozen = [d for d in range(model.nv) if d not in keep]
+    task = mink.FrameTask(site, "site", position_cost=position_cost, orientation_cost=orientation_cost,
+                          lm_damping=lm_damping)
+    constraints = [mink.DofFreezingTask(model, dof_indices=frozen)] if frozen else []
+    return task, [mink.ConfigurationLimit(model)], constraints
+
+
+def mink_iterate(mink, conf, tasks, *, iterations: int, dt: float, damping: float, limits, constraints,
+                 solver: str = "daqp", stop=None) -> None:
+    """Integrate mink's QP differential IK on ``conf`` in place: up to ``iterations`` steps of ``dt``;
+    ``stop()`` (optional) is asked before each step and ends the loop when it returns True."""
+    for _ in range(iterations):
+        if stop is not None and stop():
+            return
+        vel = mink.solve_ik(conf, tasks, dt, solver, damping=damping, limits=limits, constraints=constraints)
+        conf.integrate_inplace(vel, dt)
+
+
 @dataclass(frozen=True)
 class IKSettings:
     """Differential IK settings."""
@@ -69,14 +92,11 @@ class MinkPoseIK:
         self.settings = settings or IKSettings()
         self.model, self.layout = model, layout
         self.arm, self.arm_qadr = arm_indices(layout)
-        arm_dofs = set(layout.dof_adr[self.arm].tolist())
-        self._frozen = [d for d in range(model.nv) if d not in arm_dofs]
         self._config = mink.Configuration(model)
-        site = model.site(layout.ee_site_id).name
         s = self.settings
-        self._task = mink.FrameTask(site, "site", position_cost=s.position_cost, orientation_cost=s.orientation_cost)
-        self._limits = [mink.ConfigurationLimit(model)]
-        self._constraints = [mink.DofFreezingTask(model, dof_indices=self._frozen)] if self._frozen else []
+        self._task, self._limits, self._constraints = mink_arm_problem(
+            mink, model, model.site(layout.ee_site_id).name, layout.dof_adr[self.arm],
+            position_cost=s.position_cost, orientation_cost=s.orientation_cost)
         self._mink = mink
 
     def solve(self, qpos: np.ndarray, target_pos: np.ndarray, target_quat: np.ndarray) -> np.ndarray:
@@ -87,17 +107,8 @@ class MinkPoseIK:
             self._config.update(np.asarray(qpos[i], dtype=float))
             target = mink.SE3.from_rotation_and_translation(mink.SO3(np.asarray(target_quat[i], float)), target_pos[i])
             self._task.set_target(target)
-            for _ in range(s.iterations):
-                vel = mink.solve_ik(
-                    self._config,
-                    [self._task],
-                    s.dt,
-                    s.solver,
-                    damping=s.damping,
-                    limits=self._limits,
-                    constraints=self._constraints,
-                )
-                self._config.integrate_inplace(vel, s.dt)
+            mink_iterate(mink, self._config, [self._task], iterations=s.iterations, dt=s.dt, damping=s.damping,
+                         solver=s.solver, limits=self._limits, constraints=self._constraints)
             out[i] = self._config.q[self.arm_qadr]
         return out
 

@@ -16,165 +16,33 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import mujoco
 import numpy as np
 
 from dexforge.control.collision import CollisionChecker
+from dexforge.control.ik import mink_arm_problem, mink_iterate
+from dexforge.control.ompl_plan import ompl_plan, time_parameterize
+from dexforge.control.plan_types import (
+    ExecutionResult,
+    FailureReason,
+    IKConfig,
+    IKResult,
+    MotionPlan,
+    PlannerConfig,
+    PlanningError,
+    PlanRecord,
+)
 from dexforge.control.targets import resolve_target_pose
-from dexforge.errors import DexforgeError, require
+from dexforge.errors import require
 from dexforge.utils.quat import quat_angle
 
-FailureReason = Literal["ik_failed", "start_in_collision", "goal_in_collision", "no_plan", "invalid_path", "bad_target"]
-
-
-class PlanningError(DexforgeError):
-    """IK or motion planning failed. ``reason`` is a :data:`FailureReason`; ``target`` describes the goal."""
-
-    def __init__(self, message: str, *, reason: FailureReason, target: str = ""):
-        self.reason = reason
-        self.target = target
-        super().__init__(message)
-
-
-# --------------------------------------------------------------------------------------------- configs
-
-
-@dataclass
-class IKConfig:
-    """Settings of the palm-pose IK (mink differential IK iterated to convergence)."""
-
-    pos_tol: float = 5e-3
-    """Position error (m) below which the IK counts as solved."""
-    rot_tol: float = 0.2
-    """Orientation error (rad) below which the IK counts as solved."""
-    position_cost: float = 1.0
-    """Weight of the position residual (position has priority over orientation)."""
-    orientation_cost: float = 0.2
-    """Weight of the orientation residual."""
-    max_iters: int = 150
-    """Iterations per attempt."""
-    restarts: int = 12
-    """Extra attempts from random arm configurations when the first (from the current pose) fails."""
-    lm_damping: float = 1e-2
-    """Levenberg-Marquardt damping of the frame task (robustness far from the target)."""
-    posture_cost: float = 1e-3
-    """Weak pull towards the seed configuration (picks a solution near it)."""
-    seed: int = 0
-    """Seed of the random restarts."""
-    require_collision_free: bool = True
-    """Reject IK solutions that collide (the planner needs a valid goal); keep searching restarts."""
-
-
-@dataclass
-class PlannerConfig:
-    """Settings of the OMPL joint-space planner and the trajectory it produces."""
-
-    planner: Literal["RRTConnect", "RRT", "RRTstar", "BITstar", "PRM"] = "RRTConnect"
-    """OMPL geometric planner class."""
-    time_limit: float = 5.0
-    """Planning time budget (s) before :class:`PlanningError` (``no_plan``)."""
-    plan_attempts: int = 3
-    """Plans tried when a simplified path fails the finer collision check of its trajectory."""
-    check_step: float = 0.02
-    """Joint-space resolution (rad, max-norm) at which motions are collision-checked."""
-    range: float | None = None
-    """RRT extension step (rad, Euclidean); None lets OMPL choose."""
-    max_joint_speed: float = 1.0
-    """Peak joint speed (rad/s) of the time-parameterised trajectory."""
-    penetration_tol: float = 1e-3
-    """Contacts shallower than this (m) do not count as collisions."""
-    try_direct: bool = True
-    """Skip the planner when the straight joint-space segment is already collision-free."""
-    seed: int | None = 0
-    """Seed of OMPL's random number generator, re-set before every plan (same start, goal and scene -> same
-    path, whatever was planned before in the process); None keeps OMPL's process-wide stream."""
-    unbounded_limit: float = 2 * np.pi
-    """Bounds used for joints without limits."""
-
-
-# --------------------------------------------------------------------------------------------- results
-
-
-@dataclass
-class IKResult:
-    """Outcome of :func:`solve_ik`."""
-
-    success: bool
-    q: np.ndarray  # [A] arm joint values
-    qpos: np.ndarray  # [nq] full configuration (non-arm entries as in the seed)
-    pos_error: float
-    """Palm position residual (m)."""
-    rot_error: float
-    """Palm orientation residual (rad)."""
-    attempts: int
-    iterations: int
-    collision_free: bool
-
-
-@dataclass
-class MotionPlan:
-    """A collision-free joint trajectory for the arm, sampled at the control rate."""
-
-    joint_index: np.ndarray  # [A] indices into the robot joints (and actuators)
-    qpos_adr: np.ndarray  # [A]
-    waypoints: np.ndarray  # [K, A] simplified geometric path, start to goal
-    positions: np.ndarray  # [T, A] position targets, one per control step (last = goal)
-    dt: float
-    """Control period (s) between rows of ``positions``."""
-    target_pos: np.ndarray  # [3]
-    target_quat: np.ndarray  # [4]
-    ik: IKResult
-    planning_time_s: float
-    """Wall time of IK + planning + simplification + parameterisation."""
-    planner: str
-    """``direct`` when the straight segment was free, else the OMPL planner name."""
-    collision_checks: int
-    target_desc: str = ""
-
-    @property
-    def duration(self) -> float:
-        return len(self.positions) * self.dt
-
-    @property
-    def goal(self) -> np.ndarray:
-        return self.positions[-1]
-
-
-@dataclass
-class PlanRecord:
-    """A recorded planning attempt (success or failure), JSON-friendly via :meth:`as_dict`."""
-
-    success: bool
-    target: str
-    reason: str | None = None
-    message: str = ""
-    planning_time_s: float = 0.0
-    steps: int = 0
-    plan: MotionPlan | None = field(default=None, repr=False)
-
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "success": self.success,
-            "target": self.target,
-            "reason": self.reason,
-            "message": self.message,
-            "planning_time_s": round(self.planning_time_s, 4),
-            "steps": self.steps,
-        }
-
-
-@dataclass
-class ExecutionResult:
-    """Outcome of running a plan: final palm errors against the plan's target."""
-
-    pos_error: float  # m
-    rot_error: float  # rad
-    joint_error: float
-    """Max |q - goal| over the arm joints (rad) at the end."""
-    control_steps: int
+__all__ = [
+    "ExecutionResult", "FailureReason", "IKConfig", "IKResult", "MotionPlan", "PlannerConfig", "PlanRecord",
+    "PlanningError", "arm_index", "describe_target", "execute_plan", "execute_plan_mujoco", "joint_bounds",
+    "palm_pose", "plan_stage", "plan_to_pose", "plan_worlds", "solve_ik", "time_parameterize", "try_plan_stage",
+]
 
 
 # ------------------------------------------------------------------------------------------------ helpers
@@ -236,17 +104,14 @@ def solve_ik(
     model = built.model
     arm = arm_index(built)
     qadr = built.robot.qpos_adr[arm]  # [A]
-    dadr = set(built.robot.dof_adr[arm].tolist())
     bounds = joint_bounds(built, arm, 2 * np.pi)
-    frozen = [i for i in range(model.nv) if i not in dadr]
     site = model.site(built.robot.palm_site_id).name
-    task = mink.FrameTask(site, "site", position_cost=cfg.position_cost, orientation_cost=cfg.orientation_cost,
-                          lm_damping=cfg.lm_damping)
+    task, limits, constraints = mink_arm_problem(
+        mink, model, site, built.robot.dof_adr[arm], position_cost=cfg.position_cost,
+        orientation_cost=cfg.orientation_cost, lm_damping=cfg.lm_damping)
     quat = np.asarray(target_quat, dtype=float) / np.linalg.norm(target_quat)
     task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(wxyz=quat), np.asarray(target_pos, dtype=float)))
     posture = mink.PostureTask(model, cost=cfg.posture_cost)
-    limits = [mink.ConfigurationLimit(model)]
-    constraints = [mink.DofFreezingTask(model, dof_indices=frozen)] if frozen else []
     rng = np.random.default_rng(cfg.seed)
     seed = np.array(seed_qpos, dtype=float)  # [nq]
     best: IKResult | None = None
@@ -259,18 +124,10 @@ def solve_ik(
         _clip_limited(model, q0)  # a held joint slightly past its limit would make the QP infeasible
         conf = mink.Configuration(model, q0)
         posture.set_target(q0)
-        pos_err = rot_err = np.inf
-        for _ in range(cfg.max_iters):
-            iters_total += 1
-            prev = pos_err + rot_err
-            pos_err, rot_err = _pose_error(conf.data, built.robot.palm_site_id, target_pos, quat)
-            if pos_err <= cfg.pos_tol * 0.5 and rot_err <= cfg.rot_tol * 0.5:
-                break
-            if abs(prev - (pos_err + rot_err)) < 1e-6:  # stalled (at a limit or out of reach)
-                break
-            vel = mink.solve_ik(conf, [task, posture], dt=1.0, solver="daqp", damping=1e-6, limits=limits,
-                                constraints=constraints)
-            conf.integrate_inplace(vel, 1.0)
+        stop = _Converged(conf, built.robot.palm_site_id, target_pos, quat, cfg)
+        mink_iterate(mink, conf, [task, posture], iterations=cfg.max_iters, dt=1.0, damping=1e-6, limits=limits,
+                     constraints=constraints, stop=stop)
+        iters_total += stop.checks
         pos_err, rot_err = _pose_error(conf.data, built.robot.palm_site_id, target_pos, quat)
         q = conf.q[qadr].copy()
         reached = pos_err <= cfg.pos_tol and rot_err <= cfg.rot_tol
@@ -288,6 +145,22 @@ def solve_ik(
     return best
 
 
+class _Converged:
+    """``stop()`` of :func:`solve_ik`'s mink loop: True once the palm residual is within half the tolerances or
+    stalls (at a limit or out of reach); counts its checks."""
+
+    def __init__(self, conf, site_id: int, target_pos, target_quat, cfg: IKConfig):
+        self.conf, self.site_id, self.pos, self.quat, self.cfg = conf, site_id, target_pos, target_quat, cfg
+        self.err, self.checks = np.inf, 0
+
+    def __call__(self) -> bool:
+        self.checks += 1
+        pos_err, rot_err = _pose_error(self.conf.data, self.site_id, self.pos, self.quat)
+        prev, self.err = self.err, pos_err + rot_err
+        solved = pos_err <= self.cfg.pos_tol * 0.5 and rot_err <= self.cfg.rot_tol * 0.5
+        return solved or abs(prev - self.err) < 1e-6
+
+
 def _clip_limited(model: mujoco.MjModel, qpos: np.ndarray) -> None:
     """Clip every limited hinge/slide joint of ``qpos`` [nq] into its range, in place."""
     scalar = (model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE) | (model.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE)
@@ -300,113 +173,6 @@ def _pose_error(data: mujoco.MjData, site_id: int, target_pos, target_quat) -> t
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, data.site_xmat[site_id])
     return float(np.linalg.norm(data.site_xpos[site_id] - target_pos)), float(quat_angle(q, target_quat))
-
-
-# ---------------------------------------------------------------------------------------------- planning
-
-
-def _seed_ompl(ou, seed: int | None) -> None:
-    """Re-seed OMPL's seed generator so the RNGs this plan creates (planner, samplers, simplifier) repeat.
-
-    ``RNG.setSeed`` after the first random number logs "Changing seed now will not lead to deterministic
-    sampling" but still re-seeds the generator that seeds every new RNG instance; the plan's RNGs are all
-    created after this call, so the plan is reproducible (checked in tests/test_motion_planning.py). The
-    message is silenced here. OMPL seeds must be > 0.
-    """
-    if seed is None:
-        ou.setLogLevel(ou.LOG_ERROR)
-        return
-    ou.setLogLevel(ou.LOG_NONE)
-    ou.RNG.setSeed(int(seed) + 1)
-    ou.setLogLevel(ou.LOG_ERROR)
-
-
-def _ompl_plan(start: np.ndarray, goal: np.ndarray, bounds: np.ndarray, checker: CollisionChecker,
-               cfg: PlannerConfig, dt: float) -> np.ndarray | None:
-    """OMPL geometric plan from start [A] to goal [A]; returns the simplified waypoints [K, A] or None."""
-    ob = require("ompl.base", "planning")
-    og = require("ompl.geometric", "planning")
-    ou = require("ompl.util", "planning")
-    _seed_ompl(ou, cfg.seed)
-    dim = len(start)
-    space = ob.RealVectorStateSpace(dim)
-    b = ob.RealVectorBounds(dim)
-    for i in range(dim):
-        b.setLow(i, float(bounds[i, 0]))
-        b.setHigh(i, float(bounds[i, 1]))
-    space.setBounds(b)
-    ss = og.SimpleSetup(space)
-
-    def valid(state) -> bool:
-        return checker.is_valid(np.fromiter((state[i] for i in range(dim)), dtype=float, count=dim))
-
-    ss.setStateValidityChecker(valid)
-    si = ss.getSpaceInformation()
-    # OMPL checks motions every resolution * max extent (Euclidean); make that <= check_step per joint.
-    si.setStateValidityCheckingResolution(min(0.5, cfg.check_step / space.getMaximumExtent()))
-    s, g = space.allocState(), space.allocState()
-    for i in range(dim):
-        s[i], g[i] = float(start[i]), float(goal[i])
-    ss.setStartAndGoalStates(s, g)
-    planner = getattr(og, cfg.planner)(si)
-    if cfg.range is not None and hasattr(planner, "setRange"):
-        planner.setRange(float(cfg.range))
-    ss.setPlanner(planner)
-
-    def executable(w: np.ndarray) -> bool:  # the segments and the sampled trajectory (which cuts corners)
-        return checker.path_valid(w, step=cfg.check_step) and checker.path_valid(
-            np.concatenate([w[:1], time_parameterize(w, dt, cfg.max_joint_speed)]), cfg.check_step)
-
-    for _ in range(max(int(cfg.plan_attempts), 1)):
-        status = ss.solve(float(cfg.time_limit))
-        if not bool(status) or not ss.haveExactSolutionPath():
-            return None
-        waypoints = _simplify(og.PathSimplifier(si), ss.getSolutionPath(), dim, executable)
-        if waypoints is not None:
-            return waypoints
-        ss.clear()  # the path grazes an obstacle between OMPL's samples: plan again (same RNG stream)
-    return None
-
-
-def _simplify(simplifier, path, dim: int, valid) -> np.ndarray | None:
-    """Simplify ``path`` in place with OMPL's ``simplifyMax`` and return the waypoints [K, A] that pass
-    ``valid`` (the simplified path, else the raw one, else None).
-
-    ``simplifySolution(t)`` loops until a wall-clock budget runs out, so under CPU load it stops at other
-    iterations and returns other paths for the same seed; ``simplifyMax`` runs its passes until they stop
-    improving, so a seeded plan is the same path however loaded the CPU is. ``valid`` is our finer check
-    (segments and the time-sampled trajectory, which cuts corners), stricter than OMPL's motion check."""
-
-    def waypoints() -> np.ndarray:
-        return np.array([[path.getState(k)[i] for i in range(dim)] for k in range(path.getStateCount())])
-
-    raw = waypoints()
-    simplifier.simplifyMax(path)
-    for w in (waypoints(), raw):
-        if valid(w):
-            return w
-    return None
-
-
-def time_parameterize(waypoints: np.ndarray, dt: float, max_speed: float) -> np.ndarray:
-    """Sample the piecewise-linear path ``waypoints`` [K, A] at period ``dt`` -> positions [T, A].
-
-    The path parameter follows a quintic ease (zero velocity and acceleration at both ends) whose peak
-    joint speed is ``max_speed`` (rad/s, max over joints). The last row equals the last waypoint.
-    """
-    w = np.asarray(waypoints, dtype=float)
-    seg = np.max(np.abs(np.diff(w, axis=0)), axis=1) if len(w) > 1 else np.zeros(0)  # [K-1] max-norm lengths
-    cum = np.concatenate([[0.0], np.cumsum(seg)])  # [K]
-    total = float(cum[-1])
-    if total < 1e-9:
-        return w[-1:].copy()
-    duration = 1.875 * total / max_speed  # quintic ease peaks at 1.875x its mean speed
-    n = max(1, int(np.ceil(duration / dt)))
-    tau = np.minimum(np.arange(1, n + 1) * dt / duration, 1.0)  # [T]
-    s = total * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)  # [T]
-    out = np.stack([np.interp(s, cum, w[:, j]) for j in range(w.shape[1])], axis=1)  # [T, A]
-    out[-1] = w[-1]
-    return out
 
 
 def plan_to_pose(
@@ -461,7 +227,7 @@ def plan_to_pose(
     if cfg.try_direct and checker.path_valid(np.stack([start, goal]), cfg.check_step):
         waypoints, planner = np.stack([start, goal]), "direct"
     else:
-        waypoints = _ompl_plan(start, goal, bounds, checker, cfg, dt)
+        waypoints = ompl_plan(start, goal, bounds, checker, cfg, dt)
         if waypoints is None:
             raise PlanningError(f"no collision-free path to {desc} found within {cfg.time_limit:.1f} s "
                                 f"({cfg.planner}); raise PlannerConfig.time_limit or clear the way",
