@@ -16,7 +16,7 @@ from dexforge.diffusion.data import DoorVariety, collect_door_demos, door_episod
 from dexforge.diffusion.door_bench import TRAIN_TASK, bars, summarize  # noqa: E402
 from dexforge.diffusion.envs import get_task  # noqa: E402
 from dexforge.diffusion.planner import PlanConfig, Planner  # noqa: E402
-from dexforge.diffusion.steering import probe_states, steering_probe  # noqa: E402
+from dexforge.diffusion.steering import denoiser_gain, probe_states, steering_probe  # noqa: E402
 from dexforge.diffusion.train import TrainConfig, train_all  # noqa: E402
 
 
@@ -24,7 +24,7 @@ from dexforge.diffusion.train import TrainConfig, train_all  # noqa: E402
 def released():
     """Four attempts that all lose the grip at 0.4 rad of hinge."""
     torch.set_num_threads(1)
-    v = DoorVariety(release_prob=1.0, release_range=(0.4, 0.4), overshoot_prob=0.0, pause_prob=0.0)
+    v = DoorVariety(release_prob=1.0, release_range=(0.4, 0.4), overshoot_prob=0.0, aim_prob=0.0, pause_prob=0.0)
     return collect_door_demos(n_episodes=4, seed=5, variety=v)
 
 
@@ -38,16 +38,19 @@ def bundle(released):
 
 def test_episode_plan_kinds_follow_probabilities():
     rng = np.random.default_rng(0)
-    v = DoorVariety(release_prob=0.5, overshoot_prob=0.25)
+    v = DoorVariety(release_prob=0.4, overshoot_prob=0.2, aim_prob=0.2)
     plans = [door_episode_plan(v, 1.57, 0.1, rng) for _ in range(400)]
     kinds = [k for k, _, _ in plans]
-    assert 0.42 < kinds.count("release") / 400 < 0.58 and 0.18 < kinds.count("overshoot") / 400 < 0.32
+    assert 0.32 < kinds.count("release") / 400 < 0.48 and 0.13 < kinds.count("overshoot") / 400 < 0.27
+    assert 0.13 < kinds.count("aimed") / 400 < 0.27 and 0.13 < kinds.count("clean") / 400 < 0.27
     for k, target, over in plans:
         assert v.pull_speed[0] <= over["pull_speed"] <= v.pull_speed[1] and over["pause_prob"] == v.pause_prob
         if k == "release":
             assert v.release_range[0] <= over["release_at"] <= v.release_range[1] and abs(target - 1.57) <= 0.1
         elif k == "overshoot":
             assert v.overshoot_range[0] <= target <= v.overshoot_range[1] and "release_at" not in over
+        elif k == "aimed":
+            assert v.aim_range[0] <= target <= v.aim_range[1] and "release_at" not in over
         else:
             assert abs(target - 1.57) <= 0.1 and "release_at" not in over
     assert door_episode_plan(None, 1.57, 0.0, rng) == ("clean", 1.57, {})
@@ -60,7 +63,7 @@ def test_goal_bands_golden():
 
 def test_grip_loss_leaves_the_door_partly_open_and_the_hand_open(released):
     ds, stats = released
-    assert stats["attempts_by_kind"] == {"clean": 0, "release": 4, "overshoot": 0}
+    assert stats["attempts_by_kind"] == {"clean": 0, "release": 4, "overshoot": 0, "aimed": 0}
     assert not ds.success.any()  # perturbed attempts are failures of the 90° task, kept with that label
     finals = ds.states[np.arange(len(ds.lengths)), ds.lengths, 28]  # [N] final hinge (state index 28)
     assert stats["kept"] == len(finals) >= 2
@@ -144,7 +147,7 @@ def test_bench_door_quick_cli_tiny_and_resumes(tmp_path):
 
 def test_hesitation_pause_holds_the_door_where_it_is():
     torch.set_num_threads(1)
-    v = DoorVariety(release_prob=0.0, overshoot_prob=0.0, pause_prob=1.0, pull_speed=(0.05, 0.05))
+    v = DoorVariety(release_prob=0.0, overshoot_prob=0.0, aim_prob=0.0, pause_prob=1.0, pull_speed=(0.05, 0.05))
     ds, _ = collect_door_demos(n_episodes=2, seed=5, variety=v, keep_failures=True, script={"pause_steps": (500, 500)})
     held = ds.states[np.arange(2), ds.lengths, 28]  # [2] final hinge: a pause from the first pulling step on
     free, _ = collect_door_demos(n_episodes=2, seed=5, keep_failures=True)  # same placements, no perturbation
@@ -164,3 +167,48 @@ def test_gradient_proportional_action_step_is_small_for_weak_gradients_and_clipp
     assert st[..., 2:].pow(2).mean((1, 2)).sqrt() == pytest.approx(torch.ones(2))  # states: unit RMS
     fixed = guidance_step(g, split=2)
     assert fixed[0, :, :2].pow(2).mean().sqrt() == pytest.approx(1.0)  # block norm blows the weak one up
+
+
+def test_aimed_attempt_opens_to_its_partial_target_and_holds():
+    torch.set_num_threads(1)
+    v = DoorVariety(release_prob=0.0, overshoot_prob=0.0, aim_prob=1.0, aim_range=(0.7, 0.7), pause_prob=0.0)
+    ds, stats = collect_door_demos(n_episodes=2, seed=5, variety=v)
+    assert stats["attempts_by_kind"]["aimed"] == 2 and not ds.success.any()  # failures of the 90° task
+    finals = ds.states[np.arange(len(ds.lengths)), ds.lengths, 28]  # [N] final hinge
+    assert len(finals) >= 1 and np.all(np.abs(finals - 0.7) < 0.1), finals
+
+
+class _Echo(torch.nn.Module):
+    """Stand-in denoiser: x0 estimate = its input times ``k``."""
+
+    def __init__(self, k: float):
+        super().__init__()
+        self.k = k
+
+    def forward(self, x, t, cond=None):
+        return self.k * x
+
+
+def test_denoiser_gain_is_one_for_an_input_echo_and_zero_for_an_s0_only_net(bundle, released):
+    ds, _ = released
+    S, A, _ = ds.windows(8)
+    p = Planner(bundle, "ours")
+    for k in (1.0, 0.0):
+        p.net = _Echo(k)
+        g = denoiser_gain(p, S[:6], A[:6], ts=(1, 10))
+        assert set(g) == {1, 10}
+        for row in g.values():
+            assert row["actions"] == pytest.approx(k, abs=1e-5) and row["states"] == pytest.approx(k, abs=1e-5)
+
+
+def test_joint_model_without_state_condition_trains_and_plans(released):
+    ds, _ = released
+    cfg = TrainConfig(horizon=8, dim=16, mults=(1, 2), diffusion_steps=20, steps=5, dyn_steps=5, batch=16,
+                      methods=("joint",), threads=1, joint_state_cond=False)
+    b = train_all(ds, cfg, log=lambda m: None)
+    assert not any(k.startswith("c_mlp") for k in b["models"]["joint"])  # no s_0 embedding
+    p = Planner(b, "ours", cfg=PlanConfig(steps=2, samples=2))
+    assert p.net.cond_dim == 0
+    s0 = ds.states[0, 50]
+    acts, states = p.plan(s0, get_task("door-open-30"), generator=torch.Generator().manual_seed(0))
+    assert acts.shape == (8, ds.action_dim) and np.allclose(states[0], s0, atol=1e-4)  # s_0 inpainted

@@ -82,14 +82,19 @@ class DoorVariety:
     """Perturbations of the 90° door demonstrator. Perturbed attempts are failures of the 90° task; they are
     kept with their labels (``success`` False, the final hinge in the states) when the door was opened."""
 
-    release_prob: float = 0.45
+    release_prob: float = 0.3
     """Probability that an attempt loses its grip while pulling (``DoorScriptConfig.release_at``)."""
     release_range: tuple[float, float] = (0.15, 1.4)
     """Hinge angles (rad) at which the grip is lost, drawn uniformly."""
-    overshoot_prob: float = 0.15
+    overshoot_prob: float = 0.1
     """Probability that an attempt pulls past 90°: its target is drawn from ``overshoot_range``."""
     overshoot_range: tuple[float, float] = (1.75, 2.0)
     """Targets (rad) of overshooting attempts."""
+    aim_prob: float = 0.3
+    """Probability that an attempt is aimed at a partial (or over-) opening: its target is drawn from
+    ``aim_range`` and held (a failure of the 90° task, kept with that label)."""
+    aim_range: tuple[float, float] = (0.35, 2.0)
+    """Targets (rad) of aimed attempts."""
     pause_prob: float = 0.015
     """Every attempt: per pulling step, the probability of a hesitation pause (``DoorScriptConfig.pause_prob``)."""
     pull_speed: tuple[float, float] = (0.03, 0.06)
@@ -102,8 +107,9 @@ class DoorVariety:
 def door_episode_plan(variety: DoorVariety | None, goal: float, goal_jitter: float,
                       rng: np.random.Generator) -> tuple[str, float, dict]:
     """(kind, target, script overrides) of one attempt: ``clean`` (target ``goal`` ± ``goal_jitter``),
-    ``release`` (clean target, grip lost at a random angle: ``release_at``) or ``overshoot``; with
-    ``variety`` every attempt also gets hesitation pauses and a random pull speed."""
+    ``release`` (clean target, grip lost at a random angle: ``release_at``), ``overshoot`` or ``aimed``
+    (target from ``aim_range``); with ``variety`` every attempt also gets hesitation pauses and a random
+    pull speed."""
     target = goal + float(rng.uniform(-goal_jitter, goal_jitter))
     if variety is None:
         return "clean", target, {}
@@ -113,6 +119,8 @@ def door_episode_plan(variety: DoorVariety | None, goal: float, goal_jitter: flo
         return "release", target, {**over, "release_at": float(rng.uniform(*variety.release_range))}
     if u < variety.release_prob + variety.overshoot_prob:
         return "overshoot", float(rng.uniform(*variety.overshoot_range)), over
+    if u < variety.release_prob + variety.overshoot_prob + variety.aim_prob:
+        return "aimed", float(rng.uniform(*variety.aim_range)), over
     return "clean", target, over
 
 
@@ -191,8 +199,8 @@ def collect_door_demos(n_episodes: int = 40, goal: float = 1.57, noise: float = 
 
         kf = np.asarray(kept_final)  # [kept] final hinge of the kept demos
         stats["variety"] = asdict(variety)
-        stats["attempts_by_kind"] = {k: sum(1 for x, _ in kinds if x == k) for k in ("clean", "release", "overshoot")}
-        stats["kept_by_kind"] = {k: sum(1 for x, kp in kinds if x == k and kp) for k in ("clean", "release", "overshoot")}
+        stats["attempts_by_kind"] = {k: sum(1 for x, _ in kinds if x == k) for k in ("clean", "release", "overshoot", "aimed")}
+        stats["kept_by_kind"] = {k: sum(1 for x, kp in kinds if x == k and kp) for k in ("clean", "release", "overshoot", "aimed")}
         stats["kept_final_hinge_hist"] = door_goal_bands(kf)
     return ds, stats
 

@@ -132,7 +132,7 @@ class Planner:
             raise ConfigError(f"the run has no '{kind}' model needed by method '{method}'; retrain with it", path="RUN")
         dim, mults = tc["dim"], tuple(tc["mults"])
         self.gd = int(bundle.get("goal_dim", 1))  # goal-difference length the state/action nets were trained with
-        shapes = model_shapes(kind, sd, ad, self.gd)
+        shapes = model_shapes(kind, sd, ad, self.gd, bool(tc.get("joint_state_cond", True)))
         self.net = TemporalUnet(shapes[0], dim, mults, cond_dim=shapes[1])
         self.net.load_state_dict(bundle["models"][kind])
         self.net.eval().requires_grad_(False)
@@ -154,6 +154,10 @@ class Planner:
         if not path.exists():
             raise ConfigError(f"no trained model at {path}; run `dexforge diffuse train` first", path="RUN")
         return cls(torch.load(path, weights_only=False), method, **kw)
+
+    def _scheduler_alphas(self) -> torch.Tensor:
+        """ᾱ of the training noise schedule [n_train]."""
+        return make_scheduler("ddpm", self.n_train, 1).alphas_cumprod.float()
 
     # -- energies -------------------------------------------------------------------------------
     def _dyn_env_units(self, s, a):  # env-unit states [..., S] and actions [..., A] -> next states

@@ -11,6 +11,11 @@ same noise seeds. Reported per goal pair and per seed pair:
   executed actions forward from s_0 (what the actions are predicted to do, not what the plan claims).
 
 No simulator rollouts: cheap enough to run before any retraining.
+
+:func:`denoiser_gain` measures why guidance can be erased: how much of a change of the noisy input x_t the
+joint net's x0 estimate passes on, per block and noise level (a denoiser that reproduces its input at low
+noise has gain 1 there; gain 0 means x0 is predicted from s_0 alone and a guidance shift is undone at the
+next denoising step).
 """
 
 from __future__ import annotations
@@ -82,4 +87,41 @@ def steering_probe(planner, task_goal_pairs: list, states: np.ndarray, seeds=(0,
     out["rolled_goal_delta"] = out["rolled_by_goal"][-1] - out["rolled_by_goal"][0]
     if planned:
         out["planned_goal_delta"] = out["planned_by_goal"][-1] - out["planned_by_goal"][0]
+    return out
+
+
+@torch.no_grad()
+def denoiser_gain(planner, states: np.ndarray, actions: np.ndarray, ts=(1, 5, 10, 25, 50, 90),
+                  eps: float = 0.1, seed: int = 0) -> dict:
+    """Input-to-output gain of the joint planner's denoiser on demo windows (states [M, H, S], actions
+    [M, H, A], env units): for each training step t, noise the windows to x_t (s_0 inpainted), add
+    ``eps`` × a unit-RMS random direction to the action block (then to the state block, s_0 excluded) and
+    project the change of the net's x0 estimate on that direction: ``{t: {"actions": g, "states": g}}``."""
+    if planner.kind != "joint" or planner.prediction != "sample":
+        raise ValueError("denoiser_gain needs a joint model that predicts x0 ('sample')")
+    gen = torch.Generator().manual_seed(seed)
+    sn = planner.snorm.norm(torch.as_tensor(states, dtype=torch.float32))  # [M, H, S]
+    an = planner.anorm.norm(torch.as_tensor(actions, dtype=torch.float32))  # [M, H, A]
+    x0 = torch.cat([an, sn], -1)  # [M, H, A+S]
+    M, H, D = x0.shape
+    ad = planner.ad
+    cond = sn[:, 0]  # [M, S]
+    mask = {"actions": torch.zeros(1, H, D), "states": torch.zeros(1, H, D)}
+    mask["actions"][..., :ad] = 1.0
+    mask["states"][:, 1:, ad:] = 1.0
+    acp = planner._scheduler_alphas()
+    out: dict = {}
+    for t in ts:
+        ab = acp[int(t)]
+        xt = ab.sqrt() * x0 + (1 - ab).sqrt() * torch.randn(x0.shape, generator=gen)
+        xt[:, 0, ad:] = sn[:, 0]
+        tt = torch.full((M,), int(t))
+        base = planner.net(xt, tt, cond)
+        row = {}
+        for name, mk in mask.items():
+            v = torch.randn(x0.shape, generator=gen) * mk
+            v = v / v.pow(2).sum((1, 2), keepdim=True).div(mk.sum()).sqrt()  # unit RMS over the block
+            d = planner.net(xt + eps * v, tt, cond) - base
+            row[name] = float(((d * v).sum((1, 2)) / (eps * (v * v).sum((1, 2)))).mean())
+        out[int(t)] = row
     return out

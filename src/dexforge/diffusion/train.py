@@ -49,6 +49,9 @@ class TrainConfig:
     """Loss weight of the action entries of the joint model (the executed part of the plan; states weigh 1)."""
     dyn_loss_weight: float = 0.1
     """Weight of the dynamics-consistency loss on the joint model's x0 prediction."""
+    joint_state_cond: bool = True
+    """Joint model: condition the denoiser on s_0 (added to the step embedding) besides inpainting it.
+    False: s_0 reaches the net only through the inpainted first state of x_t (Diffuser / DexHandDiff)."""
     cond_dropout: float = 0.25
     """Probability of dropping the goal part of the condition (classifier-free training)."""
     methods: tuple[str, ...] = ("joint", "state", "action")
@@ -95,10 +98,12 @@ def _scheduler(n: int):
     return diffusers.DDPMScheduler(num_train_timesteps=n, beta_schedule="squaredcos_cap_v2", clip_sample=False)
 
 
-def model_shapes(kind: str, sd: int, ad: int, gd: int = 1) -> tuple[int, int]:
+def model_shapes(kind: str, sd: int, ad: int, gd: int = 1, joint_cond: bool = True) -> tuple[int, int]:
     """(transition dim, condition dim) of a diffusion model kind. Every model is conditioned on the
-    normalized current state s_0; state/action models also get (goal difference [gd], keep flag) for CFG."""
-    return {"joint": (ad + sd, sd), "state": (sd, sd + gd + 1), "action": (ad, sd + gd + 1)}[kind]
+    normalized current state s_0 (the joint model only with ``joint_cond``); state/action models also get
+    (goal difference [gd], keep flag) for CFG."""
+    return {"joint": (ad + sd, sd if joint_cond else 0), "state": (sd, sd + gd + 1),
+            "action": (ad, sd + gd + 1)}[kind]
 
 
 def _save(bundle: dict, out: str | Path) -> None:
@@ -185,7 +190,7 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
     for kind in cfg.methods:
         if kind not in ("joint", "state", "action"):
             raise ValueError(f"unknown model kind {kind}")
-        D, C = model_shapes(kind, sd, ad, int(G.shape[1]))
+        D, C = model_shapes(kind, sd, ad, int(G.shape[1]), cfg.joint_state_cond)
         net = TemporalUnet(D, cfg.dim, cfg.mults, cond_dim=C)
         ema = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema)) if cfg.ema > 0 else None
         opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
