@@ -2,8 +2,9 @@
 
     python bench/bench_codex.py --out runs/bench_codex [--rl-episodes 192] [--tasks spray_plant,grind_salt]
 
-Per task: ``run_codex`` (3 candidates x 5 randomized trials); the initial candidates (primitive alone: the
-average candidate and the oracle best) and CoDex after PPO on the same worlds. Writes
+Per task: ``run_codex`` on the task's held-out phrasing (``codex_tasks.HELD_OUT``; 3 candidates x 5
+randomized trials); the initial candidates (primitive alone: the average candidate and the oracle best) and
+CoDex after PPO on the same worlds. Writes
 ``<out>/bench_codex.json`` (one row per task, rewritten after each task: resumable with the run dirs).
 """
 
@@ -15,9 +16,14 @@ import time
 from pathlib import Path
 
 
+def _load() -> list[float]:
+    with open("/proc/loadavg") as f:
+        return [float(v) for v in f.read().split()[:3]]
+
+
 def main() -> None:
     from dexforge.recipes.codex import CodexConfig, run_codex
-    from dexforge.recipes.codex_tasks import TASKS
+    from dexforge.recipes.codex_tasks import HELD_OUT, TASKS
     from dexforge.utils.io import atomic_write_json
 
     ap = argparse.ArgumentParser()
@@ -25,24 +31,32 @@ def main() -> None:
     ap.add_argument("--rl-episodes", type=int, default=512)
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--goal", default="vlm-cem")
+    ap.add_argument("--json-out", default=None, help="also write the rows here, e.g. bench/codex_ppo512.json")
     args = ap.parse_args()
     out = Path(args.out)
+    phrasing = {task: text for text, task in HELD_OUT.items()}
     rows = []
     for name in args.tasks.split(","):
         t = TASKS[name]
         t0 = time.perf_counter()
-        m = run_codex(t.instruction, out / name, cfg=CodexConfig(rl_episodes=args.rl_episodes, goal=args.goal,
-                                                                  video=False))
+        m = run_codex(phrasing[name], out / name, cfg=CodexConfig(rl_episodes=args.rl_episodes, goal=args.goal,
+                                                                   video=False))
         ok = [g for g in m["grasps"] if g["feasible"]]
-        row = {"task": name, "tool": t.tool, "initial_average": m["initial"]["average"],
-               "initial_oracle": m["initial"]["oracle"], "codex": m.get("codex", {}).get("average"),
+        row = {"task": name, "instruction": phrasing[name], "tool": t.tool, "initial_average": m["initial"]["average"],
+               "initial_oracle": m["initial"]["oracle"], "initial_per_candidate": m["initial"]["per_candidate"],
+               "codex": m.get("codex", {}).get("average"),
+               "codex_per_candidate": m.get("codex", {}).get("per_candidate"),
                "codex_rates": {k: m[k] for k in ("stable", "moved", "actuated", "holistic")},
                "grounding": m["grounding"], "goal_score": m["goal_score"],
                "seconds_per_grasp": round(sum(g["seconds"] for g in m["grasps"]) / max(len(ok), 1), 2),
-               "wall_seconds": round(time.perf_counter() - t0, 1)}
+               "seconds": m["seconds"], "rl_seconds": m.get("rl", {}).get("seconds"),
+               "wall_seconds": round(time.perf_counter() - t0, 1), "load": _load()}
         rows.append(row)
         print(json.dumps(row), flush=True)
         atomic_write_json(out / "bench_codex.json", {"rows": rows})
+        if args.json_out:
+            atomic_write_json(Path(args.json_out), {"rl_episodes": args.rl_episodes, "goal": args.goal,
+                                                    "rows": rows})
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ import pytest
 from dexforge.errors import ConfigError
 from dexforge.fm import get_client
 from dexforge.goals.grounding import choose_tool, ground, parse_bracketed
-from dexforge.recipes.codex_tasks import GROUNDING_VIEWS, TASKS, match_task, scene_dict
+from dexforge.recipes.codex_tasks import GROUNDING_VIEWS, HELD_OUT, TASKS, match_task, scene_dict
 from dexforge.render.unproject import Camera, project, surface_normal, unproject
 
 
@@ -48,18 +48,9 @@ def test_parse_bracketed():
         parse_bracketed("the trigger")
 
 
-HELD_OUT = {
-    "mist the ferns on the windowsill plant": "spray_plant",
-    "light up the plush sloth": "illuminate_toy",
-    "blow the crumbs out of the keyboard": "clean_keyboard",
-    "stick the two wooden blocks together": "glue_blocks",
-    "season my beans": "grind_salt",
-    "spritz some water on the whiteboard": "spray_whiteboard",
-}
-
-
 @pytest.mark.parametrize("text,name", sorted(HELD_OUT.items()))
 def test_held_out_phrasings_match_their_task(text, name):
+    assert text != TASKS[name].instruction
     assert match_task(get_client("heuristic"), text).name == name
 
 

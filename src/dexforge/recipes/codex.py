@@ -40,6 +40,11 @@ class CodexConfig:
     """m: palm pose error of the arm IK above which a candidate is unreachable."""
     max_table_pen: float = 0.002
     """m: robot-table penetration at the grasp above which a candidate is dropped."""
+    grasp_table: bool = True
+    """Synthesize with the support plane as an obstacle (``GraspConfig.table``): without it most flashlight
+    candidates put fingers under the table."""
+    screen: bool = True
+    """Rank the in-scene candidates by one nominal execution of the primitive (``codex_select``)."""
     seed: int = 0
     rl_episodes: int = 512
     """PPO budget in episodes (one episode = one primitive execution); 0 = primitive only."""
@@ -130,13 +135,15 @@ def prepare(client, instruction: str, out: Path, cfg: CodexConfig, renderer_fact
     finally:
         r.close()
     grasps = _load(out / "grasps.json")
-    if grasps is None or len(grasps) < cfg.candidates * cfg.pool:
+    if (grasps is None or len(grasps) < cfg.candidates * cfg.pool
+            or any(x.get("table", False) != cfg.grasp_table for x in grasps)):
+        from dexforge.grasp import GraspConfig
         from dexforge.grasp.functional import synthesize
         from dexforge.recipes.codex_primitive import grasp_clearance
 
         t0 = time.perf_counter()
         gs = synthesize(task.tool, np.asarray(g["p_act_obj"]), np.asarray(g["d_act_obj"]),
-                        num=cfg.candidates * cfg.pool, seed=cfg.seed)
+                        num=cfg.candidates * cfg.pool, seed=cfg.seed, config=GraspConfig(table=cfg.grasp_table))
         grasps = []
         for x in gs:
             q = np.asarray(x.q)
@@ -145,25 +152,39 @@ def prepare(client, instruction: str, out: Path, cfg: CodexConfig, renderer_fact
                            "activation_distance": float(x.activation_distance), "seconds": float(x.seconds),
                            "ik_error": round(err, 4), "table_penetration": round(pen, 4),
                            "in_scene": bool(x.feasible and err <= cfg.max_ik_error and pen <= cfg.max_table_pen),
-                           "q": q.tolist()})
+                           "table": cfg.grasp_table, "q": q.tolist()})
         atomic_write_json(out / "grasps.json", grasps)
         log(f"[codex] {len(gs)} grasp candidates in {time.perf_counter() - t0:.1f} s "
             f"({sum(x['feasible'] for x in grasps)} feasible, {sum(x['in_scene'] for x in grasps)} reachable "
             "without touching the table)")
-    # the first `candidates` that are feasible in the scene (then the rest, in synthesis order)
-    order = sorted(range(len(grasps)), key=lambda i: (not grasps[i]["in_scene"], i))
-    grasps = [grasps[i] for i in order[: cfg.candidates]]
+    if cfg.screen and any(x["in_scene"] and "screen" not in x for x in grasps):
+        from dexforge.recipes.codex_select import screen_candidates
+
+        t0 = time.perf_counter()
+        screen_candidates(built, TOOL_NAME, grasps,
+                          lambda q, f: _episode(goal, g, p_eff, axis_obj, q, f), GMAConfig())
+        atomic_write_json(out / "grasps.json", grasps)
+        log(f"[codex] screened {sum('screen' in x for x in grasps)} candidates at the nominal pose in "
+            f"{time.perf_counter() - t0:.1f} s: scores {[x['screen']['score'] for x in grasps if 'screen' in x]}")
+    from dexforge.recipes.codex_select import rank
+
+    grasps = [grasps[i] for i in rank(grasps)[: cfg.candidates]]
     return Setup(task, built, g, goal, grasps, p_eff, axis_obj)
+
+
+def _episode(goal: dict, grounding: dict, p_eff_obj, axis_obj, q: np.ndarray, fingers: np.ndarray) -> Episode:
+    """Episode inputs for candidates ``q`` [n, 23] with activation fingers ``fingers`` [n] (FINGER_GROUP)."""
+    n = len(q)
+    return Episode(q[:, :3], q[:, 3:7], q[:, 7:], fingers, np.tile(goal["pos"], (n, 1)),
+                   np.tile(goal["quat"], (n, 1)), p_eff_obj, axis_obj, np.asarray(grounding["d_act_obj"]),
+                   np.asarray(grounding["p_act_obj"]))
 
 
 def episode_for(setup: Setup, cand: np.ndarray) -> Episode:
     """Episode inputs for worlds using grasp candidates ``cand`` [n] (indices into ``setup.grasps``)."""
     q = np.asarray([setup.grasps[int(c)]["q"] for c in cand])  # [n, 23]
-    fingers = np.asarray([FINGER_GROUP[setup.grasps[int(c)]["finger"]] for c in cand])
-    n = len(cand)
-    return Episode(q[:, :3], q[:, 3:7], q[:, 7:], fingers, np.tile(setup.goal["pos"], (n, 1)),
-                   np.tile(setup.goal["quat"], (n, 1)), setup.p_eff_obj, setup.axis_obj,
-                   np.asarray(setup.grounding["d_act_obj"]), np.asarray(setup.grounding["p_act_obj"]))
+    fingers = np.asarray([FINGER_GROUP[setup.grasps[int(c)]["finger"]] for c in cand])  # [n]
+    return _episode(setup.goal, setup.grounding, setup.p_eff_obj, setup.axis_obj, q, fingers)
 
 
 def _summary(out, cand: np.ndarray, k: int) -> dict:

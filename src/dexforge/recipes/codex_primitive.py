@@ -68,9 +68,11 @@ class GMAConfig:
     actuate_steps: int = 20
     actuate_close: float = 0.6
     """Extra closing (rad) of the activation finger's flexion joints to actuate (without ``d_act_obj``)."""
-    press_depth: float = 0.025
+    press_depth: float = 0.035
     """With ``d_act_obj``: the activation fingertip's targets move this far (m) along the actuation direction
-    (damped least squares on the finger's 4 joints, from the fingertip Jacobian)."""
+    (damped least squares on the finger's 4 joints, from the fingertip Jacobian). Measured on the screened
+    candidates (15 worlds each): 0.025 m left the salt grinder's twist at 0.81-0.85 of its threshold (0/5),
+    0.035 m: 4/5 actuated, glue gun 3/5 either way; 0.045 m: glue gun 2/5."""
     max_lead: float = 0.08
     """rad: arm targets stay within this of the measured joints (anti-windup of the palm tracking)."""
     grasp_residual: float = 0.5

@@ -70,6 +70,17 @@ TASKS: dict[str, CodexTask] = {t.name: t for t in (
 )}
 
 
+HELD_OUT: dict[str, str] = {
+    "mist the ferns on the windowsill plant": "spray_plant",
+    "light up the plush sloth": "illuminate_toy",
+    "blow the crumbs out of the keyboard": "clean_keyboard",
+    "stick the two wooden blocks together": "glue_blocks",
+    "season my beans": "grind_salt",
+    "spritz some water on the whiteboard": "spray_whiteboard",
+}
+"""Held-out phrasings (never the canonical instruction) -> task name: what the bench and tests run."""
+
+
 def _cam(name: str, centre, az_deg: float, elev_deg: float, dist: float) -> dict:
     az, el = math.radians(az_deg), math.radians(elev_deg)
     pos = [centre[0] + dist * math.cos(el) * math.cos(az), centre[1] + dist * math.cos(el) * math.sin(az),
@@ -129,4 +140,4 @@ def _names_other_target(words: set[str], task: CodexTask) -> bool:
     return any(words & set(t.target_words) for t in TASKS.values() if t.name != task.name)
 
 
-__all__ = ["GROUNDING_VIEWS", "TARGET_NAME", "TASKS", "TOOL_NAME", "CodexTask", "match_task", "scene_dict"]
+__all__ = ["GROUNDING_VIEWS", "HELD_OUT", "TARGET_NAME", "TASKS", "TOOL_NAME", "CodexTask", "match_task", "scene_dict"]
