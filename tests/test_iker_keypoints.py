@@ -196,3 +196,17 @@ def test_held_out_judge():
     assert not held_out_check(1, {"shoe_box": [0.15, 0.1, 0, *q], "sneaker": [0.05, -0.25, 0.0, *q]})
     assert held_out_check(2, {"blue_book": [0.12, -0.05, 0, *q], "left_shoe": [0.13, 0.15, 0.0, *q]})
     assert not held_out_check(2, {"blue_book": [0.12, -0.05, 0, *q], "left_shoe": [0.13, -0.2, 0.0, *q]})
+
+
+def test_upright_turns_every_lying_book_the_same_way():
+    """``upright`` of a lying object has two minimal rotations; the writer fixes the sense by the world frame
+    (the -y end rises), so the ten book_reorient configurations share one rotation sense."""
+    for i in (0, 3, 6):
+        built, data, kps, kp, owners = _setup(SCENARIOS["book_reorient"].config(i))
+        st = next_stage(built.scene.instruction if hasattr(built, "scene") else "stand the book upright on the shelf",
+                        kp, owners, _meta(built))
+        ids = kps.of("book")
+        lowest_y = min(ids, key=lambda k: kp[k][1])
+        assert max(ids, key=lambda k: st.targets[k][2]) == lowest_y
+        span = np.ptp([st.targets[k][2] for k in ids])
+        assert span == pytest.approx(0.24, abs=0.01)  # the 24 cm long axis stands vertical

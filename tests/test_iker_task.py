@@ -138,3 +138,25 @@ def test_multi_config_worlds_play_their_configuration():
     y = task.sim.object_pose(prog.object)[:, 1]
     assert np.allclose(y[1] - y[0], -0.1, atol=1e-6) and np.allclose(y[2], y[0])
     assert np.allclose(task.distance(), 0.1, atol=1e-6)  # each world's own target, 10 cm ahead
+
+
+def test_rollout_stops_a_finished_world_where_it_is():
+    """Once a world has succeeded its commanded pose is held at the EE: the lead left in the command
+    (the policy kept pushing +x at full speed) does not carry the object on (without the hold: 4 cm more)."""
+    scene, built, kps, kp, owners, poses, prog = _stage("shoe_place", 0)
+    task = KeypointTask(scene, kps, prog.object, prog.ids, np.array([kp[i] for i in prog.ids]), True,
+                        TaskConfig(num_envs=2, episode_steps=25, randomize=False, grasp_noise=0.0, grasp_yaw=0.0),
+                        auto_reset=False)
+    task.reset()
+    task.target = task.keypoints().copy() + np.array([0.04, 0.0, 0.0])  # [N, k, 3] 4 cm ahead of the grasped object
+    ee_x = []
+
+    def push(obs):
+        ee_x.append(task.sim.ee_pose[:, 0].copy())
+        return np.tile([1.0, 0, 0, 0, 0, 0], (len(obs), 1))
+
+    out = task.rollout(push)
+    assert out["reached"].all()  # passed through the 5 cm ball, 5 steps inside it
+    ee_x = np.array(ee_x)  # [steps, N]
+    assert np.all(np.diff(ee_x[:6], axis=0) > 0.005)  # it was moving +x when it finished
+    assert np.all(np.abs(ee_x[-1] - ee_x[6]) < 0.01)  # and then stayed

@@ -347,7 +347,8 @@ class KeypointTask:
 
     def rollout(self, policy, seed: int | None = None) -> dict:
         """One episode in every world with ``policy`` (obs [N, O] -> actions [N, A]); no auto-reset; a world
-        stops acting once successful. Returns per-world final distances and object poses after release."""
+        stops once successful (zero actions and the commanded pose held at the EE, so a lead left in the
+        command does not push the object on). Returns per-world final distances and object poses after release."""
         auto, self.auto_reset = self.auto_reset, False
         try:
             if seed is not None:
@@ -357,6 +358,7 @@ class KeypointTask:
             for _ in range(self.max_episode_length):
                 act = np.asarray(policy(obs), dtype=float)
                 act[finished] = 0.0
+                self._cmd[finished] = self.sim.ee_pose[finished]  # a finished world stops where its EE is
                 obs, _, dones, extras = self.step(torch.as_tensor(act, dtype=torch.float32))
                 finished |= extras["success"].numpy()
             if self.grasp:

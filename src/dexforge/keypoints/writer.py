@@ -16,6 +16,9 @@ GAP = 0.02
 """Clearance between objects placed side by side (m)."""
 CLEAR = 0.005
 """Height above a support surface a placed object is released at (m)."""
+FLAT = 0.2
+"""``upright``: |cos| between the longest axis and +z under which the object counts as lying; the rotation
+sense is then fixed by the world frame (the -y end rises) instead of by which end happens to sit higher."""
 
 
 def _fmt(ids) -> str:
@@ -39,8 +42,8 @@ def _rotation(goal: Goal, kp: dict[str, np.ndarray], ids: list[str]) -> np.ndarr
     u = u / max(np.linalg.norm(u), 1e-9)
     if "upright" in goal.modifiers:  # the longest axis becomes vertical (minimal rotation)
         z = np.array([0.0, 0.0, 1.0])
-        if u @ z < 0:
-            u = -u
+        if u @ z < -FLAT or (abs(u @ z) <= FLAT and u[1] > 0):
+            u = -u  # the end that rises: the upper one; of a lying object, the one on the -y side
         w = np.cross(u, z)
         s, c = np.linalg.norm(w), float(u @ z)
         if s > 1e-9:
