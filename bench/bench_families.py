@@ -2,7 +2,7 @@
 
     python bench/bench_families.py [--families lift,open] [--robots ur10e_shadow,franka_leap]
                                    [--out runs/families] [--timeout 1500] [--json bench/families.json]
-                                   [--docs docs/generation.md] [--marker families-bench]
+                                   [--docs docs/actions.md] [--marker families-bench]
                                    [--run-arg=--timesteps=8000 ...] [--redo]
 
 Every (family, robot) runs ``dexforge run "<instruction>" --robot R --out OUT/<family>__<robot> --json`` in a
@@ -32,9 +32,9 @@ FAMILIES: dict[str, tuple[str, str]] = {
     "put_in_on": ("put the orange into the bowl", "orange"),
     "stack": ("stack the block on the book", "block"),
     "open": ("open the drawer", "drawer"),
-    "close": ("close the laptop", "laptop"),
+    "close": ("close the drawer", "drawer"),  # the laptop lid closes toward the robot: see docs/actions.md
     "store": ("store the rubik cube in the drawer", "rubik_cube"),
-    "press": ("press the button on the flashlight", "flashlight"),
+    "press": ("press the button on the air duster", "air_duster"),
     "rotate": ("rotate the block in hand", "block"),
     "pour": ("pour the water bottle into the cup", "water_bottle"),
     "push": ("push the toy car to the bowl", "toy_car"),
@@ -128,7 +128,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("runs/families"))
     ap.add_argument("--timeout", type=float, default=1500.0, help="Wall-clock seconds per run.")
     ap.add_argument("--json", type=Path, default=Path("bench/families.json"))
-    ap.add_argument("--docs", type=Path, default=Path("docs/generation.md"))
+    ap.add_argument("--docs", type=Path, default=Path("docs/actions.md"))
     ap.add_argument("--marker", default="families-bench", help="The table goes between <!-- MARKER:begin/end -->.")
     ap.add_argument("--redo", action="store_true", help="Re-run rows already in --json.")
     ap.add_argument("--run-arg", action="append", default=[], help="Extra argument for `dexforge run` (repeat).")

@@ -25,6 +25,8 @@ PREGRASP_OFFSET = 0.08
 """Metres in front of a handle (toward the robot) of the decomposer's pre-grasp point."""
 TOP_CLEARANCE = 0.10
 """Metres above a free object's top of the decomposer's pre-grasp point (top approach)."""
+PRESS_CLEARANCE = 0.10
+"""Metres above a button's activation site of the approach before a press (palm down; no grasp first)."""
 TALL_RATIO = 1.5
 """A free object taller than this times its footprint is approached from the side."""
 
@@ -85,7 +87,12 @@ class Approach(Action):
 
     def decompose(self, ctx: StepContext) -> dict:
         st = {"method": "motion_planning", "control_joint": "arm"}
-        if ctx.handle_joint and ctx.articulated:
+        if ctx.next_verb == "press" and ctx.info.get("kind") == "functional":
+            st["target"] = {"object": ctx.object, "site": "activation", "offset": [0.0, 0.0, PRESS_CLEARANCE],
+                            "approach": "top"}
+            st["success"] = (f"palm within 0.03 m and 15 degrees of the pose {PRESS_CLEARANCE:.2f} m above the "
+                             f"{ctx.word} button")
+        elif ctx.handle_joint and ctx.articulated:
             base = ctx.robot.get("base_pos", [-0.5, 0.0, 0.0])
             d = [base[0] - ctx.pos[0], base[1] - ctx.pos[1]]
             n = math.hypot(*d) or 1.0

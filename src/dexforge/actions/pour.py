@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import math
 
-from dexforge.actions._turn import TurnAction
+from dexforge.actions._turn import OVERTURN, TurnAction
 from dexforge.actions.base import StepContext, register
+from dexforge.actions.goals import FREE_SQUEEZE
+from dexforge.control import primitives as P
 
 UPSIDE_DOWN = math.radians(160.0)
 """Angle (rad) that counts as upside down (a full 180 degrees is rarely reached in a grip)."""
@@ -23,6 +25,12 @@ class Pour(TurnAction):
     summary = "tilt the held object (pour, tilt, turn upside down)"
     uses_dest = True
     tilt = True
+
+    def prior(self, sim, rs, f, init_q, cfg):
+        if f.joint is None:  # a free object: hold the grasp's targets with a slight squeeze (as lift and carry
+            # do); re-running the closing synergy from the start targets let the bottle drop within 20 steps
+            return P.Rotate(sim, f.angle + OVERTURN, cfg, tilt=True, squeeze=FREE_SQUEEZE)
+        return super().prior(sim, rs, f, init_q, cfg)
 
     def parse(self, f, success, numbers) -> None:
         super().parse(f, success, numbers)

@@ -415,9 +415,12 @@ class Rotate(_Squeeze):
     object (pour), about a horizontal axis: the palm normal's horizontal direction when the palm faces sideways
     (|normal_z| < 0.7), else the world x axis."""
 
-    def __init__(self, sim, angle: float, cfg=None, *, point_fn=None, tilt: bool = False):
+    def __init__(self, sim, angle: float, cfg=None, *, point_fn=None, tilt: bool = False,
+                 squeeze: float | None = None):
         super().__init__(sim, cfg)
         self.point_fn = point_fn
+        if squeeze is not None:
+            self.squeeze = float(squeeze)
         self.angle = float(angle)
         self.tilt = bool(tilt)
 

@@ -57,13 +57,15 @@ def offline_stages(proposal: dict, scene: dict, objects: dict[str, dict], robot:
 
     stages: list[dict] = []
     asset_of = {o["name"]: o["asset"] for o in proposal["objects"]}
-    for i, s in enumerate(proposal["steps"]):
+    steps = proposal["steps"]
+    for i, s in enumerate(steps):
         verb, name, tgt = s["action"], s["object"], s.get("target")
         info = objects[asset_of[name]]
         oc = _obj(scene, name)
         size = [v * float(oc.get("scale", 1.0)) for v in info["size_m"]]
         ctx = StepContext(index=i, verb=verb, object=name, target=tgt, text=str(s.get("text") or ""), info=info,
-                          size=size, pos=list(oc["pos"]), robot=robot)
+                          size=size, pos=list(oc["pos"]), robot=robot,
+                          next_verb=steps[i + 1]["action"] if i + 1 < len(steps) else None)
         act = step_action(verb, tgt, ctx.text, bool(ctx.joints))
         st: dict = {"name": f"{i:02d}_{act}_{name}", "instruction": ctx.text or f"{verb} the {ctx.word}"}
         st.update(get_action(act).decompose(ctx))

@@ -61,13 +61,22 @@ def family_steps(fam: Family, names: list[str], objs: tuple[dict, ...]) -> list[
     if fam.id == "store_in":
         b = names[1]
         verb = "pull" if slide else "open"
-        return [_step(verb, b, "both", f"{verb} the {wb} {part}", "reach the handle and move it open"),
+        # the part is opened as the open family does it (approach and grasp its handle first: pulling with
+        # no hand at the handle opened nothing, 0/64 worlds), then the object is carried in
+        return [_step("approach", b, "arm", f"approach the {wb} {part} handle", reach),
+                _step("grasp", b, "hand", f"grasp the {part} handle", fingers),
+                _step(verb, b, "both", f"{verb} the {wb} {part}", "reach the handle and move it open"),
                 _step("approach", a, "arm", f"approach the {wa}", reach),
                 _step("grasp", a, "hand", f"grasp the {wa}", fingers),
                 _step("move", a, "arm", f"move the {wa} into the {wb}", "transport into the opening", target=b),
                 _step("release", a, "hand", f"release the {wa} inside the {wb}", "open the fingers", target=b)]
     if fam.id == "press":
         act = "press" if "press" in objs[0].get("affordances", ()) else "rotate"
+        if act == "press" and objs[0].get("activation_joint") == "button":
+            # a button is pressed from above by the index finger, not grasped first (grasping the flashlight
+            # and then moving the palm to press rolled it out of the hand, 0/8 worlds)
+            return [_step("approach", a, "arm", f"approach the {wa} {part} from above", reach),
+                    _step(act, a, "both", f"{act} the {wa} {part}", "the index fingertip pushes the button down")]
         return [_step("approach", a, "arm", f"approach the {wa}", reach),
                 _step("grasp", a, "hand", f"grasp the {wa}", fingers),
                 _step(act, a, "hand", f"{act} the {wa} {part}", "a single finger (or the fingers) actuate the mechanism")]
@@ -104,7 +113,7 @@ SUCCESS = {
     "open": "the {part} joint of the {a} is at least 60% of its range open",
     "close": "the {part} joint of the {a} is within 5% of its closed position",
     "store_in": "the {b} {part} is open and the {a} lies inside the {b}",
-    "press": "the {part} of the {a} is displaced past its activation threshold while the {a} is held",
+    "press": "the {part} of the {a} is displaced past its activation threshold",
     "rotate": "the {a} has turned at least 90 degrees about a vertical axis and is still in the hand",
     "pour": "the {a}'s opening points below horizontal above the {b}",
     "push": "the {a} is within 0.10 m of the {b} and was never lifted more than 0.02 m",

@@ -18,6 +18,11 @@ CLEARANCE_LARGE_M = 0.10
 LARGE_EXTENT_M = 0.25
 RING_MIN_M = 0.30
 """Closest distance (m) from the robot base to an object's centre."""
+FREE_MIN_M = 0.40
+"""Closest distance (m) from the base at which a free object is admissible (candidates are still drawn from
+``RING_MIN_M``, so scenes whose objects were already this far keep their poses): a block 0.38 m from the
+``ur10e_shadow`` base could not be pushed away from the robot (the palm behind it was out of reach: push 0/8)
+and an orange 0.37 m away could not be approached from the top (approach 0/8)."""
 RING_MAX_M = 0.70
 """Farthest distance (m) from the base to an object's centre (the reach limit is 0.8 m)."""
 MAX_BEARING_DEG = 60.0
@@ -99,7 +104,7 @@ class Workspace:
 
     def admissible(self, fp: Footprint, on_table: bool = True) -> bool:
         d = float(np.linalg.norm(fp.xy - self.base[:2]))
-        lo, hi = FIXED_RING_M if fp.fixed else (RING_MIN_M, RING_MAX_M)
+        lo, hi = FIXED_RING_M if fp.fixed else (FREE_MIN_M, RING_MAX_M)
         if not lo <= d <= hi or abs(self.bearing_deg(fp.xy)) > MAX_BEARING_DEG:
             return False
         half = fp.box_half()
