@@ -9,6 +9,23 @@ from __future__ import annotations
 from dexforge.actions.base import Action, ActionConfig, StepContext, register
 from dexforge.control import primitives as P
 
+PRESS_DEPTH = 0.025
+"""Metres past the activation site, along the button's actuation direction, the tuned prior drives the index
+fingertip (the finger yields under the button's spring: on ``franka_leap`` 1 cm left the air duster's button at
+1.3 of the 2.5 mm it needs, 0/8; 2.5 cm on the straight line from the fingertip's start slid off the button)."""
+
+
+def actuation_dir(obj: str):
+    """``sim -> [N, 3]``: the unit direction the object's button or trigger moves when pressed (the z axis of
+    its ``actuation_dir`` site)."""
+    import numpy as np
+
+    def fn(sim):
+        sid = sim.layout.objects[obj].site_ids["actuation_dir"]
+        return np.stack([sim.world_data(w).site_xmat[sid].reshape(3, 3)[:, 2] for w in range(sim.num_envs)])
+
+    return fn
+
 
 @register
 class Press(Action):
@@ -35,7 +52,7 @@ class Press(Action):
     def prior(self, sim, rs, f, init_q, cfg):
         from dexforge.actions.goals import object_point
 
-        return P.Press(sim, object_point(f), cfg)
+        return P.Press(sim, object_point(f), cfg, depth=PRESS_DEPTH, dir_fn=actuation_dir(f.object))
 
     def decompose(self, ctx: StepContext) -> dict:
         return {"method": "RL", "control_joint": "both",

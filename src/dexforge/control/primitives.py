@@ -442,25 +442,43 @@ class Rotate(_Squeeze):
 
 
 class Press(Primitive):
-    """The palm moves so the index fingertip reaches ``point_fn(sim)`` [N, 3], then 1 cm past it."""
+    """The palm moves so the index fingertip reaches ``point_fn(sim)`` [N, 3], then ``depth`` m past it.
+
+    With ``dir_fn(sim) -> [N, 3]`` (the button's unit actuation direction) the fingertip first goes to
+    ``lead`` m before the button along that direction (60 % of the motion), then presses straight along it;
+    without it the fingertip moves on the straight line from where it starts (and overshoots along that line).
+    """
 
     uses_arm = True
 
-    def __init__(self, sim, point_fn, cfg=None):
+    def __init__(self, sim, point_fn, cfg=None, *, depth: float = 0.01, dir_fn=None, lead: float = 0.02):
         super().__init__(sim, cfg)
-        self.point_fn = point_fn
-        self.offset = np.zeros((sim.num_envs, 3))
+        self.point_fn, self.dir_fn = point_fn, dir_fn
+        self.depth, self.lead = float(depth), float(lead)
+        n = sim.num_envs
+        self.offset = np.zeros((n, 3))  # [N, 3] palm travel to the end of the press
+        self.pre = np.zeros((n, 3))  # [N, 3] palm travel to the point before the button (dir_fn only)
 
     def _reset(self, ids):
-        tip = self.sim.fingertip_pos[:, min(1, len(self.sim.fingers) - 1)]
-        goal = self.point_fn(self.sim)
+        tip = self.sim.fingertip_pos[:, min(1, len(self.sim.fingers) - 1)]  # [N, 3] index fingertip
+        goal = self.point_fn(self.sim)  # [N, 3]
         d = goal - tip
-        self.offset[ids] = (d + 0.01 * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9))[ids]
+        if self.dir_fn is None:
+            self.offset[ids] = (d + self.depth * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9))[ids]
+            return
+        a = self.dir_fn(self.sim)  # [N, 3]
+        self.pre[ids] = (d - self.lead * a)[ids]
+        self.offset[ids] = (d + self.depth * a)[ids]
 
     def _targets(self):
-        u = self._ramp(self.cfg.move_steps)
-        return self._palm_track(self.start_q.copy(), self.start_palm[:, :3] + self.offset * u[:, None],
-                                self.start_palm[:, 3:])
+        u = self._ramp(self.cfg.move_steps)  # [N]
+        if self.dir_fn is None:
+            off = self.offset * u[:, None]
+        else:
+            a = np.clip(u / 0.6, 0.0, 1.0)[:, None]
+            b = np.clip((u - 0.6) / 0.4, 0.0, 1.0)[:, None]
+            off = np.where(b > 0, self.pre + b * (self.offset - self.pre), a * self.pre)
+        return self._palm_track(self.start_q.copy(), self.start_palm[:, :3] + off, self.start_palm[:, 3:])
 
 
 class Sweep(Primitive):
