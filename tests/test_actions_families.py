@@ -28,8 +28,8 @@ def test_a_trigger_is_still_grasped_before_it_is_pulled():
 
 def test_store_grasps_the_handle_and_lets_it_go_before_carrying():
     p = expand_instruction("store the rubik cube in the drawer", LIB, seed=0)
-    assert _verbs(p)[:3] == ["approach", "grasp", "pull"]
-    assert p["steps"][0]["object"] == p["steps"][2]["object"] == "drawer"
+    assert _verbs(p)[:5] == ["approach", "grasp", "pull", "release", "approach"]
+    assert [s["object"] for s in p["steps"][:5]] == ["drawer"] * 4 + ["rubik_cube"]
 
 
 def test_the_approach_before_a_press_targets_the_button_from_above():
@@ -57,7 +57,8 @@ def drawer_sim():
 
     cfg = SceneConfig(robot={"name": "ur10e_shadow"}, objects=[
         {"name": "drawer", "asset": "articulated/drawer", "pos": [0.25, 0.0, 0.0], "quat": [0, 0, 0, 1],
-         "joint_state": {"drawer_slide": 0.15}}])
+         "joint_state": {"drawer_slide": 0.15}},
+        {"name": "air_duster", "asset": "functional/air_duster", "pos": [0.05, 0.3, 0.0]}])
     return BatchSim.from_scene(cfg, 2, nthread=1)
 
 
@@ -77,3 +78,19 @@ def test_push_shut_sends_the_palm_past_the_closed_handle(drawer_sim):
     assert np.all(q > 0.1)
     # the gap the palm has to close first is added to the travel: the palm ends PUSH_MARGIN past the shut handle
     assert past == pytest.approx(PUSH_MARGIN + np.clip(-gap, 0.0, None), abs=1e-6)
+
+
+def test_press_goes_before_the_button_then_along_its_actuation_direction(drawer_sim):
+    from dexforge.actions.press import PRESS_DEPTH, actuation_dir
+    from dexforge.control.primitives import Press
+
+    sim = drawer_sim
+    site = lambda s: s.site_pos("air_duster", "activation")  # noqa: E731
+    prim = Press(sim, site, None, depth=PRESS_DEPTH, dir_fn=actuation_dir("air_duster"), lead=0.02)
+    prim.reset(np.arange(2))
+    a = actuation_dir("air_duster")(sim)  # [N, 3]
+    assert a == pytest.approx(np.tile([0.0, 0.0, -1.0], (2, 1)), abs=1e-6)  # an upright can: pressed down
+    tip = sim.fingertip_pos[:, 1]  # [N, 3] index fingertip
+    # palm travel = fingertip travel (the posture is held): 2 cm above the button, then PRESS_DEPTH below it
+    assert tip + prim.pre == pytest.approx(site(sim) + np.array([0.0, 0.0, 0.02]), abs=1e-6)
+    assert tip + prim.offset == pytest.approx(site(sim) - np.array([0.0, 0.0, PRESS_DEPTH]), abs=1e-6)

@@ -63,6 +63,9 @@ class Release(Action):
         return P.Release(sim, init_q, cfg)
 
     def decompose(self, ctx: StepContext) -> dict:
+        if ctx.articulated and not ctx.target:  # letting go of a handle
+            return {"method": "RL", "control_joint": "hand",
+                    "success": f"no fingertip touches the {ctx.word} handle"}
         where = f"in/on the {ctx.target.replace('_', ' ')}" if ctx.target else "on the table"
         return {"method": "RL", "control_joint": "hand",
                 "success": f"the {ctx.word} rests {where} and no fingertip touches it"}

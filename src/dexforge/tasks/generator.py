@@ -66,6 +66,7 @@ def family_steps(fam: Family, names: list[str], objs: tuple[dict, ...]) -> list[
         return [_step("approach", b, "arm", f"approach the {wb} {part} handle", reach),
                 _step("grasp", b, "hand", f"grasp the {part} handle", fingers),
                 _step(verb, b, "both", f"{verb} the {wb} {part}", "reach the handle and move it open"),
+                _step("release", b, "hand", f"let go of the {part} handle", "open the fingers before moving on"),
                 _step("approach", a, "arm", f"approach the {wa}", reach),
                 _step("grasp", a, "hand", f"grasp the {wa}", fingers),
                 _step("move", a, "arm", f"move the {wa} into the {wb}", "transport into the opening", target=b),
