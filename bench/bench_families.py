@@ -37,7 +37,7 @@ FAMILIES: dict[str, tuple[str, str]] = {
     "press": ("press the button on the air duster", "air_duster"),
     "rotate": ("rotate the block in hand", "block"),
     "pour": ("pour the water bottle into the cup", "water_bottle"),
-    "push": ("push the toy car to the bowl", "toy_car"),
+    "push": ("push the block to the plate", "block"),  # the toy car: see docs/actions.md
 }
 ROBOTS = ("ur10e_shadow", "franka_leap")
 
@@ -54,6 +54,25 @@ def _names_object(run_dir: Path, word: str) -> bool | None:
 
     cfg = yaml.safe_load(tasks[0].read_text(encoding="utf-8"))
     return any(word in str(o.get("name", "")) or word in str(o.get("asset", "")) for o in cfg.get("objects", []))
+
+
+def rl_share(run_dir: Path) -> list[dict]:
+    """Per RL stage of the run: the pool success of the prior alone and after PPO, on the same start worlds
+    (``stage.json``, what ``metrics.json`` ``train.stages`` holds)."""
+    rows = []
+    for sj in sorted(run_dir.glob("tasks/*/policy/*/*/stage.json")):
+        st = json.loads(sj.read_text())
+        if st.get("method") == "RL":
+            rows.append({"stage": st["stage"], "prior": st.get("prior_success_rate"),
+                         "ppo": st.get("pool_success_rate"), "worlds": st.get("pool_episodes")})
+    return rows
+
+
+def _share_text(rows: list[dict] | None) -> str:
+    if not rows:
+        return "-"
+    fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+    return "; ".join(f"{r['stage']} {fmt(r['prior'])} → {fmt(r['ppo'])}" for r in rows)
 
 
 def run_one(family: str, robot: str, out: Path, timeout: float, run_args: list[str]) -> dict:
@@ -74,6 +93,7 @@ def run_one(family: str, robot: str, out: Path, timeout: float, run_args: list[s
     row["wall_s"] = round(time.perf_counter() - t0, 1)
     row["load_after"] = _load()
     row["task_names_object"] = _names_object(run_dir, word)
+    row["rl_share"] = rl_share(run_dir)
     res = None
     if rc == 0:
         try:
@@ -96,7 +116,8 @@ def run_one(family: str, robot: str, out: Path, timeout: float, run_args: list[s
 
 def table(rows: list[dict]) -> str:
     head = ("| family | instruction | robot | budget | success | env steps | wall | load before (1/5/15 min) | "
-            "task.yaml names the object | stopped |\n|---|---|---|---|---|---|---|---|---|---|\n")
+            "task.yaml names the object | RL stages: prior alone → after PPO (same worlds) | stopped |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|\n")
     lines = []
     for r in rows:
         sr = "-" if r.get("success_rate") is None else f"{r['success_rate']:.2f} ({r.get('episodes', '?')} worlds)"
@@ -105,7 +126,8 @@ def table(rows: list[dict]) -> str:
         err = (r.get("error") or "").replace("|", "/")[:160]
         load = " / ".join(f"{float(v):.1f}" for v in str(r["load_before"]).split())
         lines.append(f"| {r['family']} | {r['instruction']} | {r['robot']} | {r.get('budget', 'default')} | {sr} | "
-                     f"{steps} | {wall} | {load} | {r.get('task_names_object')} | {err} |")
+                     f"{steps} | {wall} | {load} | {r.get('task_names_object')} | {_share_text(r.get('rl_share'))} | "
+                     f"{err} |")
     return head + "\n".join(lines) + "\n"
 
 
@@ -139,6 +161,9 @@ def main(argv=None) -> int:
         ap.error(f"unknown families {bad}; known: {', '.join(FAMILIES)}")
     prev = json.loads(a.json.read_text()) if a.json.is_file() else {"rows": []}
     rows = {(r["family"], r["robot"]): r for r in prev.get("rows", [])}
+    for (fam, robot), r in rows.items():  # rows written before the column existed
+        if "rl_share" not in r and (a.out / f"{fam}__{robot}").is_dir():
+            r["rl_share"] = rl_share(a.out / f"{fam}__{robot}")
     for fam in fams:
         for robot in [r for r in a.robots.split(",") if r]:
             if (fam, robot) in rows and not a.redo:

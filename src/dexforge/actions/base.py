@@ -70,6 +70,8 @@ class StepContext:
     """Scene position of the object."""
     robot: dict[str, Any]
     """Robot facts (``joint_groups``, ``num_fingers``, ``base_pos``)."""
+    target_info: dict[str, Any] | None = None
+    """The destination's library entry (``target`` given), e.g. whether it is a container."""
     next_verb: str | None = None
     """The verb of the proposal's next step (None for the last): an approach before a press goes above the
     button instead of to a grasp pose."""

@@ -17,6 +17,11 @@ CARRY_HEIGHT_TOL = 0.05
 """Metres a carried object may be off the stage target's height (success, when the target is known)."""
 ABOVE_DEST = 0.12
 """Metres above the destination's top of the decomposer's carry target."""
+ABOVE_FLAT = 0.04
+"""Metres above a flat support's top (no container, at most ``FLAT_HEIGHT`` tall: a book, a plate) of the carry
+target: released from 12 cm above the book, the opening hand flung the block off it (stack release 0/8 on
+``franka_leap``)."""
+FLAT_HEIGHT = 0.06
 
 
 @register
@@ -42,6 +47,9 @@ class Move(CarryAction):
 
     def decompose(self, ctx: StepContext) -> dict:
         dest = ctx.target or ctx.object
+        info = ctx.target_info or {}
+        flat = bool(info) and not info.get("container") and float(info.get("size_m", [0, 0, 1])[2]) <= FLAT_HEIGHT
         return {"method": "motion_planning", "control_joint": "arm",
-                "target": {"object": dest, "anchor": "top", "offset": [0.0, 0.0, ABOVE_DEST], "approach": "top"},
+                "target": {"object": dest, "anchor": "top", "offset": [0.0, 0.0, ABOVE_FLAT if flat else ABOVE_DEST],
+                           "approach": "top"},
                 "success": f"the {ctx.word} is held within 0.04 m (horizontally) above the {dest.replace('_', ' ')}"}

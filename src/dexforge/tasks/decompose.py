@@ -65,6 +65,7 @@ def offline_stages(proposal: dict, scene: dict, objects: dict[str, dict], robot:
         size = [v * float(oc.get("scale", 1.0)) for v in info["size_m"]]
         ctx = StepContext(index=i, verb=verb, object=name, target=tgt, text=str(s.get("text") or ""), info=info,
                           size=size, pos=list(oc["pos"]), robot=robot,
+                          target_info=objects.get(asset_of.get(tgt, "")) if tgt else None,
                           next_verb=steps[i + 1]["action"] if i + 1 < len(steps) else None)
         act = step_action(verb, tgt, ctx.text, bool(ctx.joints))
         st: dict = {"name": f"{i:02d}_{act}_{name}", "instruction": ctx.text or f"{verb} the {ctx.word}"}
