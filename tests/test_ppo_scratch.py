@@ -66,20 +66,71 @@ def test_reach_success_at_the_goal_only():
     assert extras["success"][0] and dones[0] and not extras["time_outs"][0]
 
 
-def test_push_and_lift_success_tests():
+def test_push_success_test():
     push = make_task("push", num_envs=2, nthread=1)
     push.reset()
     c = push.cube()[:, :2].clone()
     push.goal[0] = c[0]
     push.goal[1] = c[1] + torch.tensor([0.1, 0.0], dtype=torch.float64)
     assert push.success().tolist() == [True, False]
-    lift = make_task("lift", num_envs=2, nthread=1)
+
+
+def test_lift_success_needs_the_hold_and_a_drop_restarts_it():
+    lift = make_task("lift", num_envs=3, nthread=1, hold_steps=3, lift_height=0.05)
     lift.reset()
     assert not lift.success().any(), "a cube resting on the table is not lifted"
-    raised = lift.cube().clone()
-    raised[0, 2] += 0.1
-    lift.cube = lambda: raised
-    assert lift.success().tolist() == [True, False]
+    h = torch.tensor([0.06, 0.04, 0.06], dtype=torch.float64)  # [N] cube bottom heights
+    lift.height = lambda: h
+    for k in range(3):
+        assert lift.success().tolist() == [False] * 3, f"not yet held after {k} steps"
+        lift.update_task()
+    assert lift.success().tolist() == [True, False, True]
+    h[2] = 0.0  # world 2 drops the cube
+    lift.update_task()
+    assert lift.success().tolist() == [True, False, False] and lift.held.tolist() == [4, 0, 0]
+
+
+def test_lift_terms_on_the_reset_state():
+    from dexforge.learn.scratch.lift import REACH_SCALE
+
+    lift = make_task("lift", num_envs=2, nthread=1)
+    lift.reset()
+    _, _, _, extras = lift.step(torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.5, 0.0, 0.0, 1.0]]))
+    t = extras["terms"]
+    assert t["grasp"].tolist() == [0.0, 0.0] and t["lifted"].tolist() == [0.0, 0.0] and t["height"].tolist() == [0, 0]
+    d = torch.linalg.norm(lift.grasp_point() - lift.cube(), dim=-1)
+    torch.testing.assert_close(t["reach"], (1.0 - torch.tanh(d / REACH_SCALE)).float())
+    torch.testing.assert_close(t["action"], torch.tensor([0.0, 0.25]), msg="the gripper entry is not penalized")
+
+
+def test_binary_gripper_and_episodes_that_outlast_success():
+    lift = make_task("lift", num_envs=2, nthread=1, episode_steps=3)
+    lift.reset()
+    lo, hi = lift.grip_range[0]
+    lift.step(torch.tensor([[0.0, 0.0, 0.0, 0.2], [0.0, 0.0, 0.0, -0.2]]))
+    assert lift.sim.robot_qpos_target[:, lift.grip[0]].tolist() == [hi, lo], "sign of the entry: open / closed"
+    lift.success = lambda: torch.tensor([True, False])
+    out = [lift.step(torch.zeros(2, 4)) for _ in range(2)]
+    assert not out[0][2].any(), "success does not end a lift episode"
+    dones, extras = out[1][2], out[1][3]
+    assert dones.tolist() == [True, True] and extras["success"].tolist() == [True, False]
+    assert extras["time_outs"].tolist() == [True, True]
+
+
+def test_scripted_top_down_grasp_lifts_the_cube():
+    """The task is solvable with its actions: descend, close, wait for the fingers, lift, hold."""
+    lift = make_task("lift", num_envs=4, nthread=1)
+    lift.reset()
+    c0 = lift.cube().clone()  # [N, 3]
+    ok = torch.zeros(4, dtype=torch.bool)
+    for k in range(lift.max_episode_length):
+        tgt = c0.clone()
+        tgt[:, 2] = 0.15 if k >= 17 else 0.0
+        a = ((tgt - lift.ee_pos) / lift.cfg.pos_scale).clamp(-1, 1)
+        grip = torch.full((4, 1), 1.0 if k < 4 else -1.0, dtype=torch.float64)
+        _, _, dones, extras = lift.step(torch.cat([a, grip], -1).float())
+        ok |= dones & extras["success"]
+    assert ok.all(), "every world lifts and holds the cube"
 
 
 def test_unknown_task_and_field_are_named():
@@ -119,3 +170,19 @@ def test_bench_ppo_cli_rows(tmp_path):
         assert np.isclose(r["ratio"], r["train_sps"] / r["sim_sps"], rtol=1e-2)
     bad = CliRunner().invoke(app, ["bench", "ppo", "--tasks", "rech"])
     assert bad.exit_code != 0 and "rech" in (bad.output + str(bad.exception))
+
+
+def test_sb3_run_kept_and_loaded_gives_the_same_policy(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from dexforge.learn.ppo import PPOConfig
+    from dexforge.learn.sb3_compare import load_sb3, train_sb3
+
+    task = make_task("reach", num_envs=4, nthread=1)
+    cfg = PPOConfig(n_steps=8, batch_size=32, n_epochs=1, net_arch=[16])
+    pol, _, done = train_sb3(task, cfg, total_env_steps=64, seed=3, save_dir=tmp_path / "sb3")
+    kept = load_sb3(tmp_path / "sb3", task)
+    assert kept is not None and kept[1]["budget"] == 64 and kept[1]["env_steps"] == done == 64
+    assert kept[1]["ppo"] == cfg.to_dict() and kept[1]["seed"] == 3
+    obs = task.reset()
+    torch.testing.assert_close(kept[0](obs), pol(obs))
+    assert load_sb3(tmp_path / "none", task) is None

@@ -60,7 +60,7 @@ class PPOBenchConfig:
     sb3: bool = True
     """Also measure SB3 (throughput and learning, same budget)."""
     scratch_envs: int = 64
-    """Worlds of the from-scratch training runs."""
+    """Worlds of the from-scratch training runs of a task that names none (``ScratchTask.num_envs``)."""
     budgets: dict[str, int] = field(default_factory=dict)
     """Task -> env-step budget overriding the registry's."""
     seed: int = 0
@@ -69,7 +69,8 @@ class PPOBenchConfig:
     """Directory for run artifacts (None: a temporary directory)."""
     resume: bool = False
     """Continue the from-scratch dexforge runs found in ``work`` (a finished run is evaluated, not retrained;
-    its ``seconds`` come from its ``training.json``)."""
+    its ``seconds`` come from its ``training.json``), and evaluate the SB3 runs kept there with the same
+    budget, seed and hyperparameters instead of retraining them (``reused``; seconds from their ``sb3.json``)."""
 
 
 def machine() -> str:
@@ -185,7 +186,7 @@ def scratch_rows(name: str, cfg: PPOBenchConfig, work: Path, log: Callable[[dict
     entry = SCRATCH_TASKS.get(name)
     budget = int(cfg.budgets.get(name, entry.budget))
     ppo = replace(entry.ppo(), threads=cfg.torch_threads)
-    n = cfg.scratch_envs
+    n = entry.num_envs or cfg.scratch_envs
     ev = make_task(name, num_envs=64, nthread=cfg.sim_threads, seed=cfg.seed + 1000)
     base = evaluate(ev, zero_actions(ev)).success_rate
     rows = []
@@ -196,7 +197,7 @@ def scratch_rows(name: str, cfg: PPOBenchConfig, work: Path, log: Callable[[dict
     train_seconds = json.loads((run_dir / "training.json").read_text())["seconds"]
     r = evaluate(ev, load_policy(run_dir))
     curve = [[int(h["env_steps"]), round(h.get("rollout/success_rate", float("nan")), 3)] for h in res.history]
-    rows.append({"kind": "scratch", "task": name, "trainer": "dexforge", "env_steps": res.env_steps,
+    rows.append({"kind": "scratch", "task": name, "trainer": "dexforge", "num_envs": n, "env_steps": res.env_steps,
                  "success_rate": round(r.success_rate, 3), "zero_action_success": round(base, 3),
                  "episodes": r.episodes, "train_seconds": round(train_seconds, 1),
                  "seconds": round(time.perf_counter() - t0, 1), "resumed_steps": res.env_steps - res.new_env_steps,
@@ -204,17 +205,24 @@ def scratch_rows(name: str, cfg: PPOBenchConfig, work: Path, log: Callable[[dict
     if log:
         log(rows[-1])
     if cfg.sb3:
-        from dexforge.learn.sb3_compare import train_sb3
+        from dexforge.learn.sb3_compare import load_sb3, train_sb3
 
         t0, load0 = time.perf_counter(), _load()
         task = make_task(name, num_envs=n, nthread=cfg.sim_threads, seed=cfg.seed)
         torch.set_num_threads(cfg.torch_threads)
-        pol, train_seconds, done = train_sb3(task, ppo, total_env_steps=budget, seed=cfg.seed)
+        sb3_dir = work / f"sb3_{name}"
+        kept = load_sb3(sb3_dir, task) if cfg.resume else None
+        same = kept is not None and kept[1].get("budget") == budget and kept[1].get("seed") == cfg.seed \
+            and kept[1].get("ppo") == ppo.to_dict()
+        if same:  # a finished SB3 run with this budget, seed and config: evaluate it, do not retrain
+            pol, train_seconds, done = kept[0], float(kept[1]["seconds"]), int(kept[1]["env_steps"])
+        else:
+            pol, train_seconds, done = train_sb3(task, ppo, total_env_steps=budget, seed=cfg.seed, save_dir=sb3_dir)
         r = evaluate(ev, pol)
-        rows.append({"kind": "scratch", "task": name, "trainer": "sb3", "env_steps": done,
+        rows.append({"kind": "scratch", "task": name, "trainer": "sb3", "num_envs": n, "env_steps": done,
                      "success_rate": round(r.success_rate, 3), "zero_action_success": round(base, 3),
                      "episodes": r.episodes, "train_seconds": round(train_seconds, 1),
-                     "seconds": round(time.perf_counter() - t0, 1), "load": [load0, _load()]})
+                     "seconds": round(time.perf_counter() - t0, 1), "reused": same, "load": [load0, _load()]})
         if log:
             log(rows[-1])
     return rows

@@ -11,7 +11,8 @@ in one batched solve.
 A task subclass builds the scene (:meth:`scene_objects`, :meth:`randomization`) and gives, on torch tensors
 ``[N, ...]``: the reward terms (:meth:`terms`, weighted by ``cfg.weights``), the success test (:meth:`success`),
 its observation entries (:meth:`observe_task`) and the goals it samples at reset (:meth:`reset_task`). The
-base does the IK, auto-reset, time-outs and a one-time ``success_bonus``. Success ends the episode, so the
+base does the IK, auto-reset, time-outs and a one-time ``success_bonus``. Success ends the episode (unless
+``end_on_success`` is off), so the
 shaping terms are distances with negative weights (every step before success costs; ending early pays):
 measured on reach, positive shaping plus a remaining-steps bonus reached 0.36-0.44 success at 80k env steps,
 distance penalties 1.00 at 60k (deterministic policy, 64 fresh worlds). Lift is the exception (see its module).
@@ -53,6 +54,9 @@ class DeltaPoseConfig:
     """One gripper action entry (else the gripper holds ``gripper_hold``)."""
     gripper_hold: float = 1.0
     """Gripper opening held when ``gripper`` is off (-1 closed .. 1 open)."""
+    gripper_binary: bool = False
+    """The gripper entry is binary (> 0: fully open, <= 0: closed) instead of an absolute opening; then the
+    deterministic policy acts on the sign of its mean, not on a mean that sits near a closing threshold."""
     workspace_lo: tuple[float, float, float] = (-0.3, -0.35, 0.05)
     """Lower corner of the EE target box (world, m)."""
     workspace_hi: tuple[float, float, float] = (0.3, 0.35, 0.45)
@@ -62,7 +66,10 @@ class DeltaPoseConfig:
     weights: dict[str, float] = field(default_factory=dict)
     """Reward term name -> weight, over the task's defaults (penalties: positive term, negative weight)."""
     success_bonus: float = 1.0
-    """Reward paid once on the step the task succeeds (the episode then ends)."""
+    """Reward paid on each step the task succeeds (once when ``end_on_success``)."""
+    end_on_success: bool = True
+    """Success ends the episode. Off: every episode runs ``episode_steps`` and the success it reports is the
+    task's test on its last step (a task with positive shaping then does not lose reward by succeeding)."""
     seed: int = 0
     """Seed of the sim's per-world generators and of the task's goal sampling."""
     nthread: int | None = None
@@ -148,6 +155,9 @@ class DeltaPoseTask:
         """Task observation entries, each [N, D]."""
         return []
 
+    def update_task(self) -> None:
+        """Advance per-world task state (e.g. a hold counter) after each control step, before the terms."""
+
     # --------------------------------------------------------------------------------- helpers
     @property
     def ee_pos(self) -> torch.Tensor:
@@ -198,7 +208,9 @@ class DeltaPoseTask:
         targets = sim.robot_qpos_target.copy()  # [N, J]
         targets[:, self.arm] = self.ik.solve(q, tpos, tquat)
         if len(self.grip):
-            g = a[:, -1:] if cfg.gripper else np.full((self.num_envs, 1), cfg.gripper_hold)
+            g = a[:, -1:] if cfg.gripper else np.full((self.num_envs, 1), cfg.gripper_hold)  # [N, 1]
+            if cfg.gripper and cfg.gripper_binary:
+                g = np.where(g > 0.0, 1.0, -1.0)
             lo, hi = self.grip_range[:, 0], self.grip_range[:, 1]
             targets[:, self.grip] = lo + (np.clip(g, -1, 1) + 1.0) * 0.5 * (hi - lo)
         sim.set_joint_targets(targets)
@@ -207,14 +219,16 @@ class DeltaPoseTask:
     def step(self, actions: torch.Tensor):
         a = actions.detach().double().clamp(-1.0, 1.0).reshape(self.num_envs, self.num_actions)
         self.apply(a.numpy())
+        self.update_task()
         terms = self.terms(a)
         zero = torch.zeros(self.num_envs, dtype=torch.float64)
         rew = sum((w * terms.get(k, zero).double() for k, w in self.weights.items()), zero)
         success = self.success()
         self.steps += 1
         rew = rew + success.double() * self.cfg.success_bonus
-        time_outs = (self.steps >= self.max_episode_length) & ~success
-        dones = success | time_outs
+        ended = success if self.cfg.end_on_success else torch.zeros_like(success)  # [N] ended by success
+        time_outs = (self.steps >= self.max_episode_length) & ~ended
+        dones = ended | time_outs
         if bool(dones.any()):
             self._reset(torch.nonzero(dones).squeeze(-1).numpy())
         extras = {"time_outs": time_outs, "success": success, "terms": {k: v.float() for k, v in terms.items()}}

@@ -4,12 +4,16 @@
 ``terminal_observation`` in the infos of finished worlds: the VecTask auto-resets, so the reset observation
 stands in for it, as both trainers then bootstrap time-outs from the same observation). :func:`train_sb3`
 trains SB3's PPO with the same hyperparameters (:class:`~dexforge.learn.ppo.PPOConfig`) and returns a policy
-with :func:`dexforge.learn.ppo.load_policy`'s signature. ``pip install 'dexforge[rl]'`` installs SB3.
+with :func:`dexforge.learn.ppo.load_policy`'s signature; with ``save_dir`` it keeps the model, its normalizer and
+``sb3.json`` (budget, env steps, seconds), which :func:`load_sb3` turns back into that policy (the bench's
+``--resume`` evaluates a finished SB3 run instead of retraining it). ``pip install 'dexforge[rl]'`` installs SB3.
 """
 
 from __future__ import annotations
 
+import json
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -97,9 +101,11 @@ def _iteration_timer():
     return IterationTimer()
 
 
-def train_sb3(task: VecTask, cfg: PPOConfig, *, total_env_steps: int, seed: int = 0, iteration_seconds=None):
+def train_sb3(task: VecTask, cfg: PPOConfig, *, total_env_steps: int, seed: int = 0, iteration_seconds=None,
+              save_dir: str | Path | None = None):
     """SB3 PPO on ``task`` with ``cfg``; returns (policy obs -> actions, seconds, env steps done).
-    ``iteration_seconds``: a list that receives the wall time of each whole iteration but the last."""
+    ``iteration_seconds``: a list that receives the wall time of each whole iteration but the last.
+    ``save_dir``: keep the trained run there (see :func:`load_sb3`)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -121,6 +127,38 @@ def train_sb3(task: VecTask, cfg: PPOConfig, *, total_env_steps: int, seed: int 
     if iteration_seconds is not None:
         iteration_seconds += list(np.diff(timer.starts))
     norm = vec if isinstance(vec, VecNormalize) else None
+    if save_dir is not None:
+        from dexforge.utils.io import atomic_write_json
+
+        d = Path(save_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        model.save(d / "model.zip")
+        if norm is not None:
+            norm.save(str(d / "vecnormalize.pkl"))
+        atomic_write_json(d / "sb3.json", {"budget": int(total_env_steps), "env_steps": int(model.num_timesteps),
+                                           "seconds": seconds, "seed": seed, "ppo": cfg.to_dict()})
+    return _policy(model, norm), seconds, int(model.num_timesteps)
+
+
+def load_sb3(save_dir: str | Path, task: VecTask):
+    """A run kept by :func:`train_sb3` (``save_dir``): (policy, ``sb3.json`` contents), or None when there is none."""
+    d = Path(save_dir)
+    if not (d / "sb3.json").is_file() or not (d / "model.zip").is_file():
+        return None
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    meta = json.loads((d / "sb3.json").read_text())
+    model = PPO.load(d / "model.zip", device="cpu")
+    norm = None
+    if (d / "vecnormalize.pkl").is_file():
+        norm = VecNormalize.load(str(d / "vecnormalize.pkl"), make_sb3_vec_env(task))
+        norm.training = False
+    return _policy(model, norm), meta
+
+
+def _policy(model, norm):
+    """The deterministic policy of an SB3 model (``norm``: its VecNormalize or None), clipped to [-1, 1]."""
 
     def policy(obs) -> torch.Tensor:
         o = np.asarray(obs, dtype=np.float32)
@@ -129,4 +167,4 @@ def train_sb3(task: VecTask, cfg: PPOConfig, *, total_env_steps: int, seed: int 
         a, _ = model.predict(o, deterministic=True)
         return torch.as_tensor(np.clip(a, -1, 1), dtype=torch.float32)
 
-    return policy, seconds, int(model.num_timesteps)
+    return policy

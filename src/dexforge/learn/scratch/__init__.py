@@ -31,6 +31,8 @@ class ScratchTask:
     budget: int
     """Env steps (summed over worlds) at which success is reported in the bench."""
     description: str = ""
+    num_envs: int | None = None
+    """Training worlds in the bench (None: the bench's ``scratch_envs``)."""
 
 
 SCRATCH_TASKS: Registry[ScratchTask] = Registry("scratch task", ConfigError)

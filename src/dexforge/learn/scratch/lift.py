@@ -1,6 +1,13 @@
-"""Lift: grasp a 4 cm cube from the table and raise it above a height (Δ-position + gripper actions)."""
+"""Lift: grasp a 4 cm cube from the table and hold it above a height (Δ-position + binary gripper actions).
+
+Success: the cube's bottom has been above ``lift_height`` for the last ``hold_steps`` control steps when the
+episode ends (episodes do not end at success: ``end_on_success`` is off, so the positive shaping below is not
+lost by succeeding). The EE starts above the nominal cube with the fingers open; the gripper entry is binary.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import torch
 
@@ -11,12 +18,30 @@ from dexforge.learn.scratch import SCRATCH_TASKS, ScratchTask
 CUBE = "cube"
 CUBE_HALF = 0.02
 """Half edge of the cube (m); its origin is its bottom face centre."""
-START_NOISE = 0.03
-"""Uniform half-width of the cube's start xy (m)."""
-LIFT_HEIGHT = 0.08
-"""Height of the cube's bottom above the table counted as lifted (m)."""
+START_EE = (0.0, 0.0, 0.11)
+"""EE site at reset (m): above the nominal cube, fingertips (0.043 m below the site) 3.7 cm over its top."""
 TOUCH_FORCE = 0.5
 """Contact force per finger counted as touching (N)."""
+REACH_SCALE = 0.05
+"""Length scale of the reach term ``1 - tanh(d / REACH_SCALE)`` (m)."""
+CLOSE_SCALE = 0.02
+"""Length scale of the ``close`` term: the closed fraction of the gripper times ``1 - tanh(d / CLOSE_SCALE)`` (m)."""
+LIFTED_HEIGHT = 0.01
+"""Cube bottom height above which a grasped cube counts as off the table for the ``lifted`` term (m)."""
+TH, FF = 0, 1
+"""Finger-group indices of the two fingers in ``contact_forces`` (th, ff, mf, rf, lf, palm)."""
+
+
+@dataclass
+class LiftConfig(DeltaPoseConfig):
+    """Δ-pose settings plus the lift task's own."""
+
+    lift_height: float = 0.05
+    """Height of the cube's bottom above the table counted as lifted (m)."""
+    hold_steps: int = 10
+    """Consecutive control steps above ``lift_height`` that count as success (0.5 s at 20 Hz)."""
+    start_noise: float = 0.02
+    """Uniform half-width of the cube's start xy (m)."""
 
 
 class LiftTask(DeltaPoseTask):
@@ -26,43 +51,65 @@ class LiftTask(DeltaPoseTask):
         return [{"name": CUBE, "asset": "primitive/box", "size": [2 * CUBE_HALF] * 3, "pos": [0.0, 0.0, 0.0]}]
 
     def randomization(self):
-        return {"object_pos": START_NOISE}
+        return {"object_pos": self.cfg.start_noise}
 
     def default_weights(self) -> dict[str, float]:
-        return {"reach": 0.5, "grasp": 0.5, "lift": 2.0, "action": -0.01}
+        return {"reach": 1.0, "close": 0.0, "grasp": 1.0, "lifted": 2.0, "height": 4.0, "action": -0.01}
+
+    def reset_task(self, ids: torch.Tensor) -> None:
+        if not hasattr(self, "held"):
+            self.held = torch.zeros(self.num_envs, dtype=torch.long)  # [N] consecutive steps above the height
+        self.held[ids] = 0
 
     def cube(self) -> torch.Tensor:
-        c = self.sim.torch.object_pos(CUBE).clone()  # [N, 3]
+        c = self.sim.torch.object_pos(CUBE).clone()  # [N, 3] bottom centre -> centre
         c[:, 2] += CUBE_HALF
         return c
 
+    def height(self) -> torch.Tensor:
+        return self.cube()[:, 2] - CUBE_HALF  # [N] cube bottom above the table
+
+    def grasp_point(self) -> torch.Tensor:
+        return self.sim.torch.fingertip_pos.mean(1)  # [N, 3] between the two fingertips
+
+    def grasped(self) -> torch.Tensor:
+        f = self.sim.torch.contact_forces(CUBE)  # [N, 6]
+        return (f[:, TH] > TOUCH_FORCE) & (f[:, FF] > TOUCH_FORCE)  # [N]
+
+    def update_task(self) -> None:
+        above = self.height() > self.cfg.lift_height
+        self.held.add_(1).mul_(above)  # in place: the counter is made outside inference mode
+
     def terms(self, action: torch.Tensor) -> dict[str, torch.Tensor]:
-        c = self.cube()
-        # positive shaping (unlike reach and push): measured, it reached 0.25 training success at 100k env steps,
-        # where the penalty form (reach/no-grasp/below-height) had 0.00 at 300k
-        reach = 1.0 - torch.tanh(10.0 * torch.linalg.norm(self.ee_pos - c, dim=-1))
-        f = self.sim.torch.contact_forces(CUBE)  # [N, 6] th, ff, mf, rf, lf, palm
-        grasp = ((f[:, 0] > TOUCH_FORCE) & (f[:, 1] > TOUCH_FORCE)).double()
-        height = (c[:, 2] - CUBE_HALF).clamp(0.0, LIFT_HEIGHT) / LIFT_HEIGHT
-        return {"reach": reach, "grasp": grasp, "lift": height * grasp, "action": (action**2).sum(-1)}
+        d = torch.linalg.norm(self.grasp_point() - self.cube(), dim=-1)  # [N]
+        grasp = self.grasped().double()
+        h = self.height()
+        lo, hi = (float(x) for x in self.grip_range[0])
+        closed = (hi - self.sim.torch.robot_qpos[:, int(self.grip[0])]) / (hi - lo)  # [N] 0 open .. 1 shut
+        return {"reach": 1.0 - torch.tanh(d / REACH_SCALE), "close": closed * (1.0 - torch.tanh(d / CLOSE_SCALE)),
+                "grasp": grasp,
+                "lifted": (h > LIFTED_HEIGHT).double() * grasp,
+                "height": h.clamp(0.0, self.cfg.lift_height) / self.cfg.lift_height * grasp,
+                "action": (action[:, :3] ** 2).sum(-1)}  # the binary gripper entry is free
 
     def success(self) -> torch.Tensor:
-        return self.cube()[:, 2] - CUBE_HALF > LIFT_HEIGHT
+        return self.held >= self.cfg.hold_steps
 
     def observe_task(self) -> list[torch.Tensor]:
         c = self.cube()
-        return [c, self.sim.torch.object_quat(CUBE), c - self.ee_pos, self.sim.torch.fingertip_pos]
+        return [c, self.sim.torch.object_quat(CUBE), c - self.grasp_point(), self.sim.torch.fingertip_pos,
+                (self.held.double() / self.cfg.hold_steps).clamp(max=1.0)[:, None]]
 
 
-def default_config() -> DeltaPoseConfig:
-    return DeltaPoseConfig(episode_steps=60, gripper=True,
-                           workspace_lo=(-0.25, -0.3, 0.02), workspace_hi=(0.3, 0.3, 0.3))
+def default_config() -> LiftConfig:
+    return LiftConfig(episode_steps=40, gripper=True, gripper_binary=True, start_ee=START_EE,
+                      end_on_success=False, workspace_lo=(-0.15, -0.15, 0.065), workspace_hi=(0.15, 0.15, 0.25))
 
 
 def ppo_config() -> PPOConfig:
-    return PPOConfig(learning_rate=1e-3, gamma=0.98, n_steps=24, batch_size=768, n_epochs=4, net_arch=[128, 128],
-                     ent_coef=0.0, log_std_init=-0.5)
+    return PPOConfig(learning_rate=1e-3, gamma=0.98, n_steps=24, batch_size=1024, n_epochs=5, net_arch=[128, 128],
+                     activation="elu", ent_coef=0.0, log_std_init=-0.5, max_grad_norm=1.0, checkpoint_every=50_000)
 
 
-SCRATCH_TASKS.register("lift", ScratchTask(LiftTask, default_config, ppo_config, budget=1_000_000,
-                                           description="grasp the cube and raise it 8 cm"))
+SCRATCH_TASKS.register("lift", ScratchTask(LiftTask, default_config, ppo_config, budget=600_000, num_envs=128,
+                                           description="grasp the cube, hold it 5 cm up for 10 steps"))
