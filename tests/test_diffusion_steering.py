@@ -212,3 +212,21 @@ def test_joint_model_without_state_condition_trains_and_plans(released):
     s0 = ds.states[0, 50]
     acts, states = p.plan(s0, get_task("door-open-30"), generator=torch.Generator().manual_seed(0))
     assert acts.shape == (8, ds.action_dim) and np.allclose(states[0], s0, atol=1e-4)  # s_0 inpainted
+
+
+def test_v_prediction_trains_and_every_parametrization_recovers_x0(bundle, released):
+    ds, _ = released
+    cfg = TrainConfig(horizon=8, dim=16, mults=(1, 2), diffusion_steps=20, steps=5, dyn_steps=5, batch=16,
+                      methods=("joint",), threads=1, prediction="v")
+    b = train_all(ds, cfg, log=lambda m: None)
+    assert np.isfinite(b["stats"]["joint_loss"])
+    p = Planner(b, "ours", cfg=PlanConfig(steps=2, samples=2))
+    acts, _ = p.plan(ds.states[0, 50], get_task("door-open-30"), generator=torch.Generator().manual_seed(0))
+    assert acts.shape == (8, ds.action_dim) and np.all(np.abs(acts) <= 1)
+    g = torch.Generator().manual_seed(1)
+    x0, eps, ab = torch.randn(2, 8, 5, generator=g), torch.randn(2, 8, 5, generator=g), torch.tensor(0.3)
+    xt = ab.sqrt() * x0 + (1 - ab).sqrt() * eps
+    targets = {"sample": x0, "epsilon": eps, "v": ab.sqrt() * eps - (1 - ab).sqrt() * x0}
+    for pred, out in targets.items():
+        p.prediction = pred
+        assert torch.allclose(p.x0_estimate(out, xt, ab), x0, atol=1e-5), pred

@@ -155,6 +155,14 @@ class Planner:
             raise ConfigError(f"no trained model at {path}; run `dexforge diffuse train` first", path="RUN")
         return cls(torch.load(path, weights_only=False), method, **kw)
 
+    def x0_estimate(self, out: torch.Tensor, x: torch.Tensor, ab: torch.Tensor) -> torch.Tensor:
+        """x0 estimate [B, H, D] from the net's output ``out`` at input ``x`` and noise level ᾱ = ``ab``."""
+        if self.prediction == "sample":
+            return out
+        if self.prediction == "v":
+            return ab.sqrt() * x - (1 - ab).sqrt() * out
+        return (x - (1 - ab).sqrt() * out) / ab.sqrt()
+
     def _scheduler_alphas(self) -> torch.Tensor:
         """ᾱ of the training noise schedule [n_train]."""
         return make_scheduler("ddpm", self.n_train, 1).alphas_cumprod.float()
@@ -260,8 +268,7 @@ class Planner:
             if use_goal and cfg.cfg_weight != 1.0:
                 out_u = self.net(x, t, cond_u)
                 out = out_u + cfg.cfg_weight * (out - out_u)
-            ab = acp[int(t)].float()
-            x0 = out if self.prediction == "sample" else (x - (1 - ab).sqrt() * out) / ab.sqrt()
+            x0 = self.x0_estimate(out, x, acp[int(t)].float())
             if efn is not None and i < n_guided:
                 with torch.enable_grad():
                     for _ in range(cfg.guide_iters):

@@ -97,8 +97,8 @@ def denoiser_gain(planner, states: np.ndarray, actions: np.ndarray, ts=(1, 5, 10
     [M, H, A], env units): for each training step t, noise the windows to x_t (s_0 inpainted), add
     ``eps`` × a unit-RMS random direction to the action block (then to the state block, s_0 excluded) and
     project the change of the net's x0 estimate on that direction: ``{t: {"actions": g, "states": g}}``."""
-    if planner.kind != "joint" or planner.prediction != "sample":
-        raise ValueError("denoiser_gain needs a joint model that predicts x0 ('sample')")
+    if planner.kind != "joint":
+        raise ValueError("denoiser_gain needs a joint (state-action) model")
     gen = torch.Generator().manual_seed(seed)
     sn = planner.snorm.norm(torch.as_tensor(states, dtype=torch.float32))  # [M, H, S]
     an = planner.anorm.norm(torch.as_tensor(actions, dtype=torch.float32))  # [M, H, A]
@@ -116,12 +116,12 @@ def denoiser_gain(planner, states: np.ndarray, actions: np.ndarray, ts=(1, 5, 10
         xt = ab.sqrt() * x0 + (1 - ab).sqrt() * torch.randn(x0.shape, generator=gen)
         xt[:, 0, ad:] = sn[:, 0]
         tt = torch.full((M,), int(t))
-        base = planner.net(xt, tt, cond)
+        base = planner.x0_estimate(planner.net(xt, tt, cond), xt, ab)
         row = {}
         for name, mk in mask.items():
             v = torch.randn(x0.shape, generator=gen) * mk
             v = v / v.pow(2).sum((1, 2), keepdim=True).div(mk.sum()).sqrt()  # unit RMS over the block
-            d = planner.net(xt + eps * v, tt, cond) - base
+            d = planner.x0_estimate(planner.net(xt + eps * v, tt, cond), xt + eps * v, ab) - base
             row[name] = float(((d * v).sum((1, 2)) / (eps * (v * v).sum((1, 2)))).mean())
         out[int(t)] = row
     return out

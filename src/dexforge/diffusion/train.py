@@ -28,7 +28,8 @@ class TrainConfig:
     diffusion_steps: int = 100
     """Number of training diffusion steps N."""
     prediction: str = "sample"
-    """What the denoiser predicts: ``sample`` (x0, as Diffuser's default) or ``epsilon`` (DDPM noise)."""
+    """What the denoiser predicts: ``sample`` (x0, as Diffuser's default), ``epsilon`` (DDPM noise) or ``v``
+    (v = √ᾱ ε − √(1−ᾱ) x0, so x0 = √ᾱ x_t − √(1−ᾱ) v: the estimate passes x_t on at low noise)."""
     steps: int = 6000
     """Gradient steps per diffusion model (upper bound; see ``max_seconds``)."""
     max_seconds: float = 0.0
@@ -154,8 +155,8 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
     see them)."""
     from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
-    if cfg.prediction not in ("sample", "epsilon"):
-        raise ValueError(f"prediction must be 'sample' or 'epsilon', got {cfg.prediction!r}")
+    if cfg.prediction not in ("sample", "epsilon", "v"):
+        raise ValueError(f"prediction must be 'sample', 'epsilon' or 'v', got {cfg.prediction!r}")
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     torch.set_num_threads(cfg.threads)
@@ -226,6 +227,9 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
             if cfg.prediction == "sample":
                 x0_hat = out_
                 err = (x0_hat - x0) ** 2
+            elif cfg.prediction == "v":
+                x0_hat = ab.sqrt() * xt - (1 - ab).sqrt() * out_
+                err = (out_ - (ab.sqrt() * noise - (1 - ab).sqrt() * x0)) ** 2
             else:
                 x0_hat = (xt - (1 - ab).sqrt() * out_) / ab.sqrt()
                 err = (out_ - noise) ** 2
