@@ -75,51 +75,56 @@ def test_push_success_test():
     assert push.success().tolist() == [True, False]
 
 
-def test_lift_success_needs_the_hold_and_a_drop_restarts_it():
-    lift = make_task("lift", num_envs=3, nthread=1, hold_steps=3, lift_height=0.05)
+@pytest.fixture(scope="module")
+def lift():
+    """One lift task for the tests below (each resets it; instance patches go through ``monkeypatch``)."""
+    return make_task("lift", num_envs=4, nthread=1)
+
+
+def test_lift_success_needs_the_hold_and_a_drop_restarts_it(lift, monkeypatch):
     lift.reset()
     assert not lift.success().any(), "a cube resting on the table is not lifted"
-    h = torch.tensor([0.06, 0.04, 0.06], dtype=torch.float64)  # [N] cube bottom heights
-    lift.height = lambda: h
-    for k in range(3):
-        assert lift.success().tolist() == [False] * 3, f"not yet held after {k} steps"
+    k = lift.cfg.hold_steps
+    h = torch.tensor([0.06, 0.04, 0.06, 0.06], dtype=torch.float64)  # [N] cube bottom heights (lift_height 0.05)
+    monkeypatch.setattr(lift, "height", lambda: h)
+    for i in range(k):
+        assert not lift.success().any(), f"not yet held after {i} steps"
         lift.update_task()
-    assert lift.success().tolist() == [True, False, True]
+    assert lift.success().tolist() == [True, False, True, True]
     h[2] = 0.0  # world 2 drops the cube
     lift.update_task()
-    assert lift.success().tolist() == [True, False, False] and lift.held.tolist() == [4, 0, 0]
+    assert lift.success().tolist() == [True, False, False, True] and lift.held.tolist() == [k + 1, 0, 0, k + 1]
 
 
-def test_lift_terms_on_the_reset_state():
+def test_lift_terms_on_the_reset_state(lift):
     from dexforge.learn.scratch.lift import REACH_SCALE
 
-    lift = make_task("lift", num_envs=2, nthread=1)
     lift.reset()
-    _, _, _, extras = lift.step(torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.5, 0.0, 0.0, 1.0]]))
+    act = torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.5, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, -1.0], [0.0, 0.0, 0.0, 1.0]])
+    _, _, _, extras = lift.step(act)
     t = extras["terms"]
-    assert t["grasp"].tolist() == [0.0, 0.0] and t["lifted"].tolist() == [0.0, 0.0] and t["height"].tolist() == [0, 0]
+    assert t["grasp"].tolist() == [0.0] * 4 and t["lifted"].tolist() == [0.0] * 4 and t["height"].tolist() == [0] * 4
     d = torch.linalg.norm(lift.grasp_point() - lift.cube(), dim=-1)
     torch.testing.assert_close(t["reach"], (1.0 - torch.tanh(d / REACH_SCALE)).float())
-    torch.testing.assert_close(t["action"], torch.tensor([0.0, 0.25]), msg="the gripper entry is not penalized")
+    torch.testing.assert_close(t["action"], torch.tensor([0.0, 0.25, 0.0, 0.0]), msg="the gripper entry is free")
 
 
-def test_binary_gripper_and_episodes_that_outlast_success():
-    lift = make_task("lift", num_envs=2, nthread=1, episode_steps=3)
+def test_binary_gripper_and_episodes_that_outlast_success(lift, monkeypatch):
     lift.reset()
     lo, hi = lift.grip_range[0]
-    lift.step(torch.tensor([[0.0, 0.0, 0.0, 0.2], [0.0, 0.0, 0.0, -0.2]]))
-    assert lift.sim.robot_qpos_target[:, lift.grip[0]].tolist() == [hi, lo], "sign of the entry: open / closed"
-    lift.success = lambda: torch.tensor([True, False])
-    out = [lift.step(torch.zeros(2, 4)) for _ in range(2)]
+    lift.step(torch.tensor([[0.0, 0.0, 0.0, 0.2], [0.0, 0.0, 0.0, -0.2]] * 2))
+    assert lift.sim.robot_qpos_target[:, lift.grip[0]].tolist() == [hi, lo] * 2, "sign of the entry: open / closed"
+    monkeypatch.setattr(lift, "max_episode_length", 3)
+    monkeypatch.setattr(lift, "success", lambda: torch.tensor([True, False, True, False]))
+    out = [lift.step(torch.zeros(4, 4)) for _ in range(2)]
     assert not out[0][2].any(), "success does not end a lift episode"
     dones, extras = out[1][2], out[1][3]
-    assert dones.tolist() == [True, True] and extras["success"].tolist() == [True, False]
-    assert extras["time_outs"].tolist() == [True, True]
+    assert dones.all() and extras["success"].tolist() == [True, False, True, False]
+    assert extras["time_outs"].all()
 
 
-def test_scripted_top_down_grasp_lifts_the_cube():
+def test_scripted_top_down_grasp_lifts_the_cube(lift):
     """The task is solvable with its actions: descend, close, wait for the fingers, lift, hold."""
-    lift = make_task("lift", num_envs=4, nthread=1)
     lift.reset()
     c0 = lift.cube().clone()  # [N, 3]
     ok = torch.zeros(4, dtype=torch.bool)

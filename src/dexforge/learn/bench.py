@@ -13,8 +13,11 @@ keeps the best repetition. Stages:
 * ``delta_pose``: the from-scratch ``push`` task (``franka_gripper``, Δ-pose actions through the batched IK).
 
 Learning rows (``kind: "scratch"``), per registered from-scratch task and trainer (``dexforge`` | ``sb3``):
-``env_steps`` trained (the task's budget), ``success_rate`` of the deterministic policy over 64 fresh worlds
-(another seed), ``zero_action_success`` (holding still) on the same worlds, ``seconds`` and the curve.
+``num_envs`` training worlds (the task's own or ``scratch_envs``), ``env_steps`` trained (the task's budget),
+``success_rate`` of the deterministic policy over 64 fresh worlds (another seed), ``zero_action_success``
+(holding still) on the same worlds, ``seconds`` and the curve. With ``resume`` both trainers' runs in ``work``
+are picked up: dexforge's continues to the budget, SB3's is evaluated when its budget, seed and
+hyperparameters match (``reused``), else retrained.
 """
 
 from __future__ import annotations

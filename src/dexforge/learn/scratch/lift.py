@@ -1,8 +1,18 @@
 """Lift: grasp a 4 cm cube from the table and hold it above a height (Δ-position + binary gripper actions).
 
 Success: the cube's bottom has been above ``lift_height`` for the last ``hold_steps`` control steps when the
-episode ends (episodes do not end at success: ``end_on_success`` is off, so the positive shaping below is not
-lost by succeeding). The EE starts above the nominal cube with the fingers open; the gripper entry is binary.
+episode ends. Why the defaults (measured, 128 worlds, deterministic policy on 64 fresh worlds, docs/rl.md):
+
+* episodes do not end at success (``end_on_success`` off) and the terms are positive (Isaac Lab's Franka lift:
+  reach ``1 - tanh(d / 0.05)``, grasp, a ``lifted`` step reward once the grasped cube is off the table, then the
+  height fraction while grasped): when success ended the episode, a positive-shaped policy gave up its remaining
+  reward by succeeding (that form: 0.25 training success at 100k, 0/64 at 203k; the penalty form 0.00 at 300k);
+* the gripper entry is binary (> 0 open): the deterministic policy then matches the stochastic one (0.88 vs
+  0.86 at 353k env steps) instead of a mean opening near the closing threshold;
+* the EE starts 11 cm above the nominal cube, fingers open, and its target stays 6.5 cm or more above the
+  table: lower, the closing fingertips drag on the table and stall (a scripted top-down grasp lifted 0/16);
+* the fingers take about 12 control steps to close on the cube, so the episode (40 steps) leaves room for
+  descending, closing, lifting and the 10-step hold (a scripted grasp that lifts after 13 steps: 32/32).
 """
 
 from __future__ import annotations
@@ -25,7 +35,9 @@ TOUCH_FORCE = 0.5
 REACH_SCALE = 0.05
 """Length scale of the reach term ``1 - tanh(d / REACH_SCALE)`` (m)."""
 CLOSE_SCALE = 0.02
-"""Length scale of the ``close`` term: the closed fraction of the gripper times ``1 - tanh(d / CLOSE_SCALE)`` (m)."""
+"""Length scale of the ``close`` term: the closed fraction of the gripper times ``1 - tanh(d / CLOSE_SCALE)`` (m).
+Its default weight is 0: at weight 1 the policy grasped more at 95k-104k env steps (0.48 vs 0.21 of the steps)
+but lifted less (0.05 vs 0.14); that run was stopped at 126k."""
 LIFTED_HEIGHT = 0.01
 """Cube bottom height above which a grasped cube counts as off the table for the ``lifted`` term (m)."""
 TH, FF = 0, 1
