@@ -3,8 +3,8 @@
     python bench/bench_codex.py --out runs/bench_codex [--rl-episodes 192] [--tasks spray_plant,grind_salt]
 
 Per task: ``run_codex`` on the task's held-out phrasing (``codex_tasks.HELD_OUT``; 3 candidates x 5
-randomized trials); the initial candidates (primitive alone: the average candidate and the oracle best) and
-CoDex after PPO on the same worlds. Writes
+randomized trials); the initial candidates (primitive alone: the average candidate and the oracle best), the PPO policy and
+CoDex (the PPO policy validated per candidate, ``CodexConfig.validate``) on the same worlds. Writes
 ``<out>/bench_codex.json`` (one row per task, rewritten after each task: resumable with the run dirs).
 """
 
@@ -38,7 +38,7 @@ def main() -> None:
     rows = []
     for name in args.tasks.split(","):
         t = TASKS[name]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         m = run_codex(phrasing[name], out / name, cfg=CodexConfig(rl_episodes=args.rl_episodes, goal=args.goal,
                                                                    video=False))
         ok = [g for g in m["grasps"] if g["feasible"]]
@@ -46,11 +46,14 @@ def main() -> None:
                "initial_oracle": m["initial"]["oracle"], "initial_per_candidate": m["initial"]["per_candidate"],
                "codex": m.get("codex", {}).get("average"),
                "codex_per_candidate": m.get("codex", {}).get("per_candidate"),
+               "ppo": m.get("ppo", {}).get("average"), "ppo_per_candidate": m.get("ppo", {}).get("per_candidate"),
+               "validation": m.get("validation"),
                "codex_rates": {k: m[k] for k in ("stable", "moved", "actuated", "holistic")},
                "grounding": m["grounding"], "goal_score": m["goal_score"],
                "seconds_per_grasp": round(sum(g["seconds"] for g in m["grasps"]) / max(len(ok), 1), 2),
                "seconds": m["seconds"], "rl_seconds": m.get("rl", {}).get("seconds"),
-               "wall_seconds": round(time.perf_counter() - t0, 1), "load": _load()}
+               "wall_seconds": round(time.perf_counter() - t0, 1),
+               "cpu_seconds": round(time.process_time() - c0, 1), "load": _load()}
         rows.append(row)
         print(json.dumps(row), flush=True)
         atomic_write_json(out / "bench_codex.json", {"rows": rows})

@@ -36,3 +36,16 @@ def test_rank_puts_in_scene_screened_candidates_first():
               {"in_scene": True, "screen": {"score": 3.0}}, {"in_scene": True}, {"in_scene": True, "screen":
                                                                                   {"score": 0.5}}]
     assert rank(grasps) == [2, 1, 4, 3, 0]  # by score, ties in synthesis order, unscreened, then out of scene
+
+
+def test_validation_score_ranks_holistic_first_per_candidate():
+    from dexforge.recipes.codex import _validation_score
+
+    # 2 candidates x 2 worlds; candidate 0: one holistic world; candidate 1: stable, moved, actuated apart
+    out = _outcome(stable=[1, 0, 1, 1], moved=[1, 0, 1, 1], actuated=[1, 0, 0, 1], act_level=[1, 0, 0, 1],
+                   eff_dist=[0, 0, 0, 0], drift=[0, 0, 0, 0])
+    out.holistic = np.array([True, False, False, True])
+    cand = np.array([0, 0, 1, 1])
+    assert _validation_score(out, cand, 2).tolist() == [7.0, 9.0]
+    out.holistic[:] = False
+    assert _validation_score(out, cand, 2).tolist() == [3.0, 5.0]

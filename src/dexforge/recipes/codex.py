@@ -50,6 +50,10 @@ class CodexConfig:
     """PPO budget in episodes (one episode = one primitive execution); 0 = primitive only."""
     rl_num_envs: int = 32
     """Worlds per PPO rollout."""
+    validate: bool = True
+    """Early stopping with two checkpoints, per candidate: after PPO, the prior (zero action) and the learned
+    policy run on ``trials`` validation placements (their own seed, neither training nor evaluation worlds);
+    a candidate keeps the learned residual unless the prior scores higher there (``_validation_score``)."""
     place_xy: float = 0.02
     """Half-range (m) of the tool's randomized shift on the table."""
     place_yaw_deg: float = 10.0
@@ -248,12 +252,28 @@ def run_codex(instruction: str, out_dir, *, llm: str | None = None, cfg: CodexCo
 
         policy, train_info = _train(setup, cfg, out, log)
         t1 = time.perf_counter()
-        act = policy(observe(ep)).detach().cpu().numpy()
+        act = policy(observe(ep)).detach().cpu().numpy()  # [W, 38]
         learned = evaluate(act, "codex")
         metrics["codex"] = _summary(learned, cand, k)
-        metrics["rl"] = {**train_info, "eval_seconds": round(time.perf_counter() - t1, 1)}
-        final = learned
         log(f"[codex] after PPO ({cfg.rl_episodes} episodes): {metrics['codex']['rates']}")
+        final = learned
+        if cfg.validate:
+            vpos, vquat = placements(setup.task, cfg, np.random.default_rng(cfg.seed + 3), n_trials)
+            vpos, vquat = np.tile(vpos, (k, 1)), np.tile(vquat, (k, 1))
+            val = {}
+            for name, a in (("prior", None), ("ppo", act)):
+                sim.reset()
+                prim.place_tool(vpos, vquat)
+                val[name] = _validation_score(prim.run(ep, a), cand, k)  # [k]
+            keep = val["ppo"] >= val["prior"]  # [k] per candidate: learned residual kept
+            gated = evaluate(np.where(keep[cand][:, None], act, 0.0), "codex_validated")
+            metrics["ppo"] = metrics["codex"]
+            metrics["codex"] = _summary(gated, cand, k)
+            metrics["validation"] = {"prior": val["prior"].tolist(), "ppo": val["ppo"].tolist(),
+                                     "learned_kept": keep.tolist()}
+            final = gated
+            log(f"[codex] validated per candidate (learned kept {keep.tolist()}): {metrics['codex']['rates']}")
+        metrics["rl"] = {**train_info, "eval_seconds": round(time.perf_counter() - t1, 1)}
     renderer.close()
     rates = final.rates()
     metrics.update({**rates, "episodes": int(len(cand)), "policy": "ppo" if cfg.rl_episodes > 0 else "primitive",
@@ -263,6 +283,13 @@ def run_codex(instruction: str, out_dir, *, llm: str | None = None, cfg: CodexCo
     rd.update_metrics(**metrics)
     _report(out, metrics)
     return metrics
+
+
+def _validation_score(out, cand: np.ndarray, k: int) -> np.ndarray:
+    """Per candidate [k]: successes over its validation worlds, holistic first (4 holistic + actuated +
+    moved + stable, summed over the worlds)."""
+    s = 4.0 * out.holistic + out.actuated + out.moved + out.stable  # [W]
+    return np.array([s[cand == c].sum() for c in range(k)])
 
 
 def _train(setup: Setup, cfg: CodexConfig, out: Path, log):
@@ -303,8 +330,10 @@ def _report(out: Path, m: dict) -> None:
     rows = [{"policy": "initial (average candidate)", **m["initial"]["average"]},
             {"policy": "initial (oracle best)", **{k: m["initial"]["oracle"][k] for k in
                                                    ("stable", "moved", "actuated", "holistic")}}]
+    if "ppo" in m:
+        rows.append({"policy": "PPO policy, per candidate mean", **m["ppo"]["average"]})
     if "codex" in m:
-        rows.append({"policy": "CoDex (after PPO), per candidate mean", **m["codex"]["average"]})
+        rows.append({"policy": "CoDex (after PPO, validated), per candidate mean", **m["codex"]["average"]})
     secs = [
         Section("Semantic grounding", json.dumps(m["grounding"]), images=imgs("point_*.png")),
         Section("VLM-CEM rounds", f"method {m['goal_method']}, best score {m['goal_score']:.3f}",
