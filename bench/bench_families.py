@@ -29,7 +29,7 @@ from pathlib import Path
 FAMILIES: dict[str, tuple[str, str]] = {
     # family: (held-out instruction, the object word task.yaml must name)
     "lift": ("pick up the lemon", "lemon"),
-    "put_in_on": ("put the orange into the bowl", "orange"),
+    "put_in_on": ("put the lemon into the bowl", "lemon"),  # the orange is not grasped: docs/actions.md
     "stack": ("stack the block on the book", "block"),
     "open": ("open the drawer", "drawer"),
     "close": ("close the drawer", "drawer"),  # the laptop lid closes toward the robot: see docs/actions.md
