@@ -94,3 +94,17 @@ def test_press_goes_before_the_button_then_along_its_actuation_direction(drawer_
     # palm travel = fingertip travel (the posture is held): 2 cm above the button, then PRESS_DEPTH below it
     assert tip + prim.pre == pytest.approx(site(sim) + np.array([0.0, 0.0, 0.02]), abs=1e-6)
     assert tip + prim.offset == pytest.approx(site(sim) - np.array([0.0, 0.0, PRESS_DEPTH]), abs=1e-6)
+
+
+@pytest.mark.parametrize("dest,height", [("everyday/book", 0.04), ("everyday/bowl", 0.12), ("everyday/plate", 0.12)])
+def test_carry_ends_lower_over_a_flat_support_than_over_a_container(dest, height):
+    from dexforge.actions import StepContext, get_action, load_actions
+    from dexforge.assets.objects import OBJECTS
+    from dexforge.tasks.configure import robot_context
+
+    load_actions()
+    info = OBJECTS.get("everyday/block").info.as_prompt_dict()
+    ctx = StepContext(index=2, verb="move", object="block", target="dest", text="move the block above it", info=info,
+                      size=list(info["size_m"]), pos=[0.1, 0.0, 0.0], robot=robot_context("franka_leap"),
+                      target_info=OBJECTS.get(dest).info.as_prompt_dict())
+    assert get_action("move").decompose(ctx)["target"]["offset"] == [0.0, 0.0, height]
