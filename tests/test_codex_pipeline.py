@@ -38,3 +38,18 @@ def test_codex_run_refuses_an_unsupported_task(tmp_path):
                                    "--rl-episodes", "0", "--json"])
     assert res.exit_code == 1
     assert "no library tool fits" in res.output
+
+
+def test_codex_validation_keeps_the_prior_where_it_validates_better(tmp_path):
+    from dexforge.recipes.codex import CodexConfig, run_codex
+
+    cfg = CodexConfig(candidates=1, pool=1, trials=2, rl_episodes=2, rl_num_envs=2, video=False)
+    m = run_codex("spritz some water on the whiteboard", tmp_path / "run", cfg=cfg, log=lambda *_: None)
+    v = m["validation"]
+    assert len(v["prior"]) == len(v["ppo"]) == len(v["learned_kept"]) == len(m["grasps"])
+    assert v["learned_kept"] == [p >= q for p, q in zip(v["ppo"], v["prior"], strict=True)]
+    for c, kept in enumerate(v["learned_kept"]):
+        src = m["ppo"] if kept else m["initial"]  # the same worlds, the same actions: the same outcome
+        assert m["codex"]["per_candidate"][c] == src["per_candidate"][c]
+    assert m["policy"] == "ppo" and m["rl"]["episodes"] >= 2
+    assert {m[k] for k in ("stable", "moved", "actuated", "holistic")} <= {0.0, 0.25, 0.5, 0.75, 1.0}
