@@ -22,6 +22,8 @@ def add_run_command(sub: typer.Typer) -> None:
                                               "penetrating ones are dropped)"),
             rl_episodes: int = typer.Option(512, help="PPO budget in episodes (0: the primitive alone)"),
             seed: int = typer.Option(0),
+            validate: bool = typer.Option(True, "--validate/--no-validate",
+                                          help="after PPO keep the prior on candidates where it validates better"),
             no_video: bool = typer.Option(False, "--no-video", help="skip the rollout videos"),
             json_out: bool = typer.Option(False, "--json")):
         """Ground the tool's activation and effect points, search the goal pose, synthesize functional grasps,
@@ -37,7 +39,7 @@ def add_run_command(sub: typer.Typer) -> None:
         if candidates < 1 or trials < 1 or pool < 1 or rl_episodes < 0:
             fail("--candidates, --trials and --pool must be >= 1, --rl-episodes >= 0")
         cfg = CodexConfig(goal=goal, candidates=candidates, trials=trials, pool=pool, rl_episodes=rl_episodes, seed=seed,
-                          video=not no_video)
+                          validate=validate, video=not no_video)
         log = (lambda s: typer.echo(s, err=True)) if json_out else typer.echo
         try:
             m = run_codex(task, out, llm=llm, cfg=cfg, log=log)
