@@ -64,3 +64,14 @@ def test_scene_import_cli(tmp_path):
     bad.write_text(json.dumps([{"name": "cube", "mesh": "cube.obj"}]))
     r = CliRunner().invoke(app, ["scene", "import", str(bad), "--out", str(tmp_path / "x.yaml")])
     assert r.exit_code == 1 and "[0].T_world_object" in r.output
+
+
+def test_bench_budget_per_row():
+    from dexforge.recipes.iker_bench import BenchConfig
+
+    cfg = BenchConfig()
+    assert cfg.steps("shoe_push/keypoint") == cfg.train_steps == 60_000  # not listed: the default
+    assert cfg.steps("book_push/pose") == 30_000
+    assert cfg.steps("chain") == 40_000 and cfg.chain_rounds == 5
+    full = BenchConfig(train_steps=150_000, budget={})  # what --full builds
+    assert {full.steps(r) for r in ("shoe_place/keypoint", "chain", "book_reorient/pose")} == {150_000}

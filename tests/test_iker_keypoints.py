@@ -203,8 +203,7 @@ def test_upright_turns_every_lying_book_the_same_way():
     (the -y end rises), so the ten book_reorient configurations share one rotation sense."""
     for i in (0, 3, 6):
         built, data, kps, kp, owners = _setup(SCENARIOS["book_reorient"].config(i))
-        st = next_stage(built.scene.instruction if hasattr(built, "scene") else "stand the book upright on the shelf",
-                        kp, owners, _meta(built))
+        st = next_stage("stand the book upright on the shelf", kp, owners, _meta(built))
         ids = kps.of("book")
         lowest_y = min(ids, key=lambda k: kp[k][1])
         assert max(ids, key=lambda k: st.targets[k][2]) == lowest_y

@@ -160,3 +160,20 @@ def test_rollout_stops_a_finished_world_where_it_is():
     ee_x = np.array(ee_x)  # [steps, N]
     assert np.all(np.diff(ee_x[:6], axis=0) > 0.005)  # it was moving +x when it finished
     assert np.all(np.abs(ee_x[-1] - ee_x[6]) < 0.01)  # and then stayed
+
+
+def test_straight_push_slides_the_thin_book_to_its_target():
+    """The push start (fingertips 30 % up the 2 cm book, clear of the table) and the book's cover friction let a
+    plain +x push slide it; with rubber friction on both sides of the finger it jammed (8 mm in 27 steps)."""
+    scene, built, kps, kp, owners, poses, prog = _stage("book_push", 0)
+    targets = np.array([prog.targets[i] for i in prog.ids])
+    task = KeypointTask(scene, kps, prog.object, prog.ids, targets, False, TaskConfig(num_envs=2, randomize=False),
+                        auto_reset=False)
+    task.reset()
+    d0 = task.distance().copy()
+    assert np.all(task.sim.ee_pose[:, 2] - task.tip_drop > 0.004)  # fingertips above the table
+    act = torch.zeros(2, 6)
+    act[:, 0] = 0.6
+    for _ in range(14):
+        task.step(act)
+    assert np.all(d0 > 0.1) and np.all(task.distance() < 0.05)

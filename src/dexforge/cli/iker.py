@@ -57,10 +57,12 @@ def register(app: typer.Typer) -> None:
 
     @sub.command("bench")
     def bench(out: Path = typer.Option(Path("runs/iker_bench"), "--out", help="bench directory (resumable)"),
-              full: bool = typer.Option(False, "--full", help="150k PPO env steps per policy (default 60k); one "
-                                                              "policy per scenario, mode and moved object"),
+              full: bool = typer.Option(False, "--full", help="150k PPO env steps per policy in every row (default: "
+                                                              "60k, 30k for shoe_place and the pose rows, 40k per "
+                                                              "chain round); one policy per scenario, mode and "
+                                                              "moved object"),
               configs: int = typer.Option(10, help="configurations per scenario"),
-              train_steps: int = typer.Option(0, help="override PPO env steps per stage"),
+              train_steps: int = typer.Option(0, help="PPO env steps per policy in every row (overrides --full)"),
               no_chain: bool = typer.Option(False, "--no-chain"),
               llm: str = typer.Option(None, "--llm"),
               json_out: bool = typer.Option(False, "--json")):
@@ -71,8 +73,9 @@ def register(app: typer.Typer) -> None:
         from dexforge.fm.client import client_for_run
         from dexforge.recipes.iker_bench import BenchConfig, run_bench
 
-        steps = train_steps or (150_000 if full else 60_000)
-        cfg = BenchConfig(configs=configs, train_steps=steps, chain=not no_chain)
+        cfg = BenchConfig(configs=configs, chain=not no_chain)
+        if train_steps or full:  # one budget for every row
+            cfg = BenchConfig(configs=configs, chain=not no_chain, train_steps=train_steps or 150_000, budget={})
         rows = run_bench(out, client_for_run(out, llm), cfg, progress=lambda s: print(s, file=sys.stderr))
         if json_out:
             echo_json(rows)

@@ -1,14 +1,15 @@
 """IKER's RL task on the batched simulator: move one object's keypoints onto their targets (a ``VecTask``).
 
 * Action: Δp (±2 cm) and Δr (±0.1 rad, axis-angle) of the end effector per control step, in [-1, 1],
-  integrated into a commanded EE pose (kept within 6 cm of the EE) and turned into arm joint targets by :class:`~dexforge.control.ik.BatchedDeltaPoseIK` (all worlds at once).
+  integrated into a commanded EE pose (kept within ``command_lead`` of the EE) and turned into arm joint targets by :class:`~dexforge.control.ik.BatchedDeltaPoseIK` (all worlds at once).
   The gripper stays closed.
 * Grasp mode: a heuristic grasp. At reset the object is put in the closed gripper at a randomized grasp
   offset (±``grasp_noise`` in x/y, ±``grasp_yaw`` in yaw about the gripper axis) and carried rigidly (its
   free joint follows the EE every step); the pick itself is scripted, not learned (IKER trains with a
   heuristic grasp too). :meth:`release` lets go and the object settles under physics before scoring.
 * Push mode: the gripper starts at a randomized pre-push pose behind the object (opposite the target
-  direction, ``standoff`` from its extremity, fingertips 2-4 cm above the object's support, the hand's wide
+  direction, ``standoff`` from its extremity, fingertips at 30 % of the object's height above its support
+  (0.5-3 cm), the hand's wide
   axis across the push direction) and must push it through contact.
 * Observation (keypoint mode): EE pose, object pose, the object's keypoints, their targets and the
   differences; (pose mode) EE pose, object pose, target pose, position difference.
@@ -53,6 +54,8 @@ class TaskConfig:
     """Push mode: gap between the gripper's start and the object's extremity (m)."""
     start_noise: float = 0.02
     """Push mode: uniform noise half-width on the gripper start (m)."""
+    command_lead: float = 0.06
+    """Most the commanded EE position may run ahead of the EE (m): bounds how hard a blocked push presses."""
     randomize: bool = True
     """Domain randomization on (friction 0.7-1.3x, mass 0.8-1.2x, CoM ±5 mm, pose ±1 cm / ±0.05 rad)."""
     reward: R.RewardConfig = field(default_factory=R.RewardConfig)
@@ -86,6 +89,25 @@ def _built(scene, carried: str | None):
     return dataclasses.replace(built, model=built.spec.compile())
 
 
+def _tip_drop(built) -> float:
+    """Height (m) of the EE site above the gripper's lowest collision point at the home pose (hand pointing
+    down; franka_gripper: 5 cm), so that a push start puts the fingertips, not the site, at pushing height.
+    Only robot geoms within 15 cm below the site count (the hand, not the arm)."""
+    m = built.model
+    d = built.make_data()
+    mujoco.mj_forward(m, d)
+    site_z = float(d.site_xpos[built.robot.ee_site_id][2])
+    low = site_z
+    for g in np.asarray(built.robot.geom_ids, dtype=int):
+        if not (m.geom_contype[g] or m.geom_conaffinity[g]):
+            continue
+        rot = d.geom_xmat[g].reshape(3, 3)
+        bottom = (d.geom_xpos[g] + rot @ m.geom_aabb[g][:3])[2] - (np.abs(rot) @ m.geom_aabb[g][3:])[2]
+        if site_z - 0.15 < bottom < low:
+            low = float(bottom)
+    return site_z - low
+
+
 class KeypointTask:
     """N worlds of one IKER stage; implements :class:`dexforge.learn.vec_task.VecTask`."""
 
@@ -107,6 +129,7 @@ class KeypointTask:
         scene.randomization = _randomization(cfg)
         built = _built(scene, obj if grasp else None)
         self.sim = sim = BatchSim.from_scene(built, cfg.num_envs, seed=seed)
+        self.tip_drop = _tip_drop(built)  # EE site above the fingertips' bottom (m)
         self.num_envs, self.max_episode_length, self.num_actions = cfg.num_envs, cfg.episode_steps, 6
         self.obj, self.grasp, self.auto_reset = obj, bool(grasp), auto_reset
         self.local = kps.local[kps.index(ids)]  # [k, 3] mover keypoints, body frame
@@ -226,7 +249,9 @@ class KeypointTask:
             start[:, :2] = c[:, :2] - u * (reach + self.cfg.standoff)[:, None]
             start[:, :2] += self._rng.uniform(-self.cfg.start_noise, self.cfg.start_noise, (n, 2))
             bottom = c[:, 2] - self._vertical_half(pose)  # the surface the object stands on
-            start[:, 2] = bottom + np.clip(c[:, 2] - bottom, 0.02, 0.04)  # fingertips low on the object
+            # fingertips' bottom at 30 % of the object's height (0.5-3 cm above its support): low on the object,
+            # clear of the support, so the fingers do not drag on it
+            start[:, 2] = bottom + np.clip(0.6 * (c[:, 2] - bottom), 0.005, 0.03) + self.tip_drop
             ee = sim.ee_pose[ids]
             # yaw the gripper so its wide axis (the hand's y) is across the push direction u
             yaw = np.stack([quat_from_axis_angle([0, 0, 1], float(a)) for a in np.arctan2(u[:, 1], u[:, 0])])
@@ -281,7 +306,7 @@ class KeypointTask:
         qpos = st[:, self._qpos0 : self._qpos0 + sim.model.nq]
         ee = sim.ee_pose
         # the commanded EE pose integrates the deltas (a mocap-style target), held within ``lead`` of the EE
-        lead = 3 * self.ik.pos_scale
+        lead = c.command_lead
         self._cmd[:, :3] = np.clip(self._cmd[:, :3] + a[:, :3] * self.ik.pos_scale, ee[:, :3] - lead, ee[:, :3] + lead)
         rot = a[:, 3:6] * self.ik.rot_scale
         ang = np.linalg.norm(rot, axis=1)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +34,10 @@ class BenchConfig:
     configs: int = 10
     """Configurations per scenario (the paper: 10)."""
     train_steps: int = 60_000
-    """PPO env steps per policy (one policy per scenario, mode and moved object, over its configurations)."""
+    """PPO env steps per policy (one policy per scenario, mode and moved object, over its configurations) for
+    rows that ``budget`` does not list."""
+    budget: dict[str, int] = field(default_factory=lambda: dict(DEFAULT_BUDGET))
+    """Row (``<scenario>/<mode>`` or ``chain``) -> PPO env steps per policy of that row."""
     num_envs: int = 60
     """Training worlds (spread over the configurations)."""
     eval_envs: int = 8
@@ -42,8 +45,17 @@ class BenchConfig:
     modes: tuple[str, ...] = ("keypoint", "pose")
     chain: bool = True
     scenarios: tuple[str, ...] = tuple(SCENARIOS)
-    chain_rounds: int = 4
-    """Chain stage budget (3 stages + 1 retry)."""
+    chain_rounds: int = 5
+    """Chain stage budget (3 stages + 2 retries, a failed stage is planned again from the new state)."""
+
+    def steps(self, row: str) -> int:
+        """PPO env steps per policy of ``row`` (``shoe_push/keypoint``, ``chain``)."""
+        return int(self.budget.get(row, self.train_steps))
+
+
+DEFAULT_BUDGET = {"chain": 40_000, **{f"{n}/pose": 30_000 for n in SCENARIOS}}
+"""The default bench's budgets below ``train_steps`` (sized for ~25 min of one core, see docs/iker.md): the
+chain's rounds at 40k, the pose baseline rows at half."""
 
 
 class _Config:
@@ -104,7 +116,7 @@ def _ask(c: _Config, client, mode: str, d: Path, size) -> tuple[Any, np.ndarray 
 
 
 def _round(cs: list[_Config], active: list[int], client, mode: str, out: Path, k: int, cfg: BenchConfig,
-           progress) -> dict[int, dict]:
+           progress, steps: int) -> dict[int, dict]:
     """One stage for every active configuration: ask, group, train, evaluate, move on. Returns per config."""
     from dexforge.keypoints.pose import keypoints_at_pose
 
@@ -125,7 +137,7 @@ def _round(cs: list[_Config], active: list[int], client, mode: str, out: Path, k
         tps = np.array([asked[i][1] for i in members])  # [C, 7]
         targets = np.array([keypoints_at_pose(local, tp) for tp in tps])  # [C, k, 3]
         starts = [asked[i][2] for i in members]
-        ic = IkerConfig(mode=mode, num_envs=max(cfg.num_envs, len(members)), train_steps=cfg.train_steps,
+        ic = IkerConfig(mode=mode, num_envs=max(cfg.num_envs, len(members)), train_steps=steps,
                         eval_envs=cfg.eval_envs)
         gdir = out / f"stage_{k}_{obj}_{'grasp' if grasp else 'push'}"
         t0 = time.perf_counter()
@@ -153,9 +165,10 @@ def _scenario_row(name: str, mode: str, out: Path, client, cfg: BenchConfig, pro
     from dexforge.keypoints.camera import IKER_CAMERA
 
     sc = SCENARIOS[name]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
+    steps = cfg.steps(f"{name}/{mode}")
     cs = [_Config(sc.config(i), IKER_CAMERA.name, (640, 480)) for i in range(cfg.configs)]
-    res = _round(cs, list(range(cfg.configs)), client, mode, out / name / mode, 1, cfg, progress)
+    res = _round(cs, list(range(cfg.configs)), client, mode, out / name / mode, 1, cfg, progress, steps)
     missing = [i for i in range(cfg.configs) if i not in res]
     if missing:
         raise RuntimeError(f"{name}: the model found configs {missing} done before any stage")
@@ -164,25 +177,34 @@ def _scenario_row(name: str, mode: str, out: Path, client, cfg: BenchConfig, pro
             "episodes": n, "configs": cfg.configs,
             "zero_action_success_rate": round(sum(r["zero"] * r["worlds"] for r in res.values()) / n, 3),
             "per_config": [round(res[i]["success_rate"], 3) for i in range(cfg.configs)], "paper": sc.paper[mode],
-            "train_steps": cfg.train_steps, "wall_seconds": round(time.perf_counter() - t0, 1),
-            "wall_seconds_per_task": round((time.perf_counter() - t0) / cfg.configs, 1)}
+            "train_steps": steps, **_clock(t0, c0, cfg.configs)}
 
 
 def _chain_row(out: Path, client, cfg: BenchConfig, progress) -> dict[str, Any]:
     from dexforge.keypoints.camera import IKER_CAMERA
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
+    steps = cfg.steps("chain")
     cs = [_Config(CHAIN.config(i), IKER_CAMERA.name, (640, 480)) for i in range(cfg.configs)]
+    by_round = []  # per_step after each round
     for k in range(1, cfg.chain_rounds + 1):
         active = [i for i, c in enumerate(cs) if not c.done]
         if not active:
             break
-        _round(cs, active, client, "keypoint", out / "chain", k, cfg, progress)
+        _round(cs, active, client, "keypoint", out / "chain", k, cfg, progress, steps)
+        by_round.append([sum(1 for c in cs if c.successes > j) for j in range(3)])
     per_step = [sum(1 for c in cs if c.successes > j) for j in range(3)]
-    return {"scenario": "chain", "mode": "keypoint", "per_step": per_step, "configs": cfg.configs,
-            "done": sum(c.done for c in cs), "paper": [8, 5, 4], "train_steps": cfg.train_steps,
-            "wall_seconds": round(time.perf_counter() - t0, 1),
-            "wall_seconds_per_task": round((time.perf_counter() - t0) / cfg.configs, 1)}
+    return {"scenario": "chain", "mode": "keypoint", "per_step": per_step, "per_step_by_round": by_round,
+            "rounds": cfg.chain_rounds, "configs": cfg.configs,
+            "done": sum(c.done for c in cs), "paper": [8, 5, 4], "train_steps": steps, **_clock(t0, c0, cfg.configs)}
+
+
+def _clock(t0: float, c0: float, configs: int) -> dict[str, float]:
+    """Wall and CPU seconds since ``t0``/``c0`` (CPU: this process; one thread, so on an idle core the wall
+    time), and wall seconds per task (configuration)."""
+    wall = time.perf_counter() - t0
+    return {"wall_seconds": round(wall, 1), "cpu_seconds": round(time.process_time() - c0, 1),
+            "wall_seconds_per_task": round(wall / configs, 1)}
 
 
 def run_bench(out_dir, client, cfg: BenchConfig | None = None, *, progress=print) -> list[dict[str, Any]]:
@@ -195,6 +217,8 @@ def run_bench(out_dir, client, cfg: BenchConfig | None = None, *, progress=print
     jobs = [(n, "keypoint") for n in cfg.scenarios if "keypoint" in cfg.modes]
     jobs += [("chain", "keypoint")] if cfg.chain else []
     jobs += [(n, m) for m in cfg.modes if m != "keypoint" for n in cfg.scenarios]
+    progress("[iker bench] PPO env steps per policy: " + ", ".join(
+        f"{n if n == 'chain' else f'{n}/{m}'} {cfg.steps(n if n == 'chain' else f'{n}/{m}')}" for n, m in jobs))
     for name, mode in jobs:
         if any(r["scenario"] == name and r["mode"] == mode for r in rows):
             continue

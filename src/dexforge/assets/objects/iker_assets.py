@@ -28,6 +28,10 @@ SHELF_BOARD_Z = 0.10
 BOOKS = {"book_small": (0.15, 0.21, 0.02, 0.30), "book_medium": (0.17, 0.24, 0.03, 0.55),
          "book_large": (0.21, 0.28, 0.035, 0.85)}
 """Book id -> (width x, height y, thickness z, mass kg), lying flat."""
+BOOK_FRICTION = 0.4
+"""Sliding friction of a book's cover (paper/cardboard on wood), used in all its contacts (geom priority).
+With the fingers' rubber 1.0 on both sides of a push, a finger that sags while pushing a 2 cm book presses it
+into the table harder than it pushes it along (measured: 130 N of contact, 8 mm of travel in 27 steps)."""
 SHOE_BOX_SIZE = (0.20, 0.32, 0.12)
 """Shoe box (m)."""
 
@@ -79,7 +83,9 @@ def _book(dims):
     x, y, z, _ = dims
 
     def draw(spec, root, rgba):
-        geom(root, G.mjGEOM_BOX, (x / 2, y / 2, z / 2), (0, 0, z / 2), rgba=rgba, density=700)
+        cover = geom(root, G.mjGEOM_BOX, (x / 2, y / 2, z / 2), (0, 0, z / 2), rgba=rgba, density=700,
+                     friction=(BOOK_FRICTION, 0.005, 0.0001))
+        cover.priority = 1  # its friction, not the rubber fingertips' (1.0), sets every contact's
         geom(root, G.mjGEOM_BOX, (x / 2 - 0.003, 0.002, z / 2 - 0.002), (0, -y / 2 - 0.001, z / 2),
              rgba=(0.95, 0.95, 0.9, 1), role="visual")
 
