@@ -28,10 +28,12 @@ SHELF_BOARD_Z = 0.10
 BOOKS = {"book_small": (0.15, 0.21, 0.02, 0.30), "book_medium": (0.17, 0.24, 0.03, 0.55),
          "book_large": (0.21, 0.28, 0.035, 0.85)}
 """Book id -> (width x, height y, thickness z, mass kg), lying flat."""
-BOOK_FRICTION = 0.4
-"""Sliding friction of a book's cover (paper/cardboard on wood), used in all its contacts (geom priority).
-With the fingers' rubber 1.0 on both sides of a push, a finger that sags while pushing a 2 cm book presses it
-into the table harder than it pushes it along (measured: 130 N of contact, 8 mm of travel in 27 steps)."""
+BOOK_FRICTION = {"book_small": 0.4}
+"""Book id -> sliding friction of its cover where it is not the registry's 1.0, used in all its contacts (geom
+priority): the small book is a glossy paperback. With the fingers' rubber 1.0 on both sides of a push, a
+finger that sags while pushing the 2 cm book presses it into the table harder than it pushes it along
+(measured: 130 N of contact, 8 mm of travel in 27 steps); the hardcovers keep 1.0 (at 0.4 an upright
+book_medium slid and fell after release: book_reorient 1.00 -> 0.14)."""
 SHOE_BOX_SIZE = (0.20, 0.32, 0.12)
 """Shoe box (m)."""
 
@@ -79,13 +81,14 @@ def _draw_shelf(spec, root, rgba):
     geom(root, G.mjGEOM_BOX, (D / 2, W / 2 - 0.02, (z0 - 0.02) / 2), (0, 0, (z0 - 0.02) / 2), rgba=rgba)
 
 
-def _book(dims):
+def _book(dims, friction: float | None):
     x, y, z, _ = dims
 
     def draw(spec, root, rgba):
         cover = geom(root, G.mjGEOM_BOX, (x / 2, y / 2, z / 2), (0, 0, z / 2), rgba=rgba, density=700,
-                     friction=(BOOK_FRICTION, 0.005, 0.0001))
-        cover.priority = 1  # its friction, not the rubber fingertips' (1.0), sets every contact's
+                     **({} if friction is None else {"friction": (friction, 0.005, 0.0001)}))
+        if friction is not None:
+            cover.priority = 1  # its friction, not the rubber fingertips' (1.0), sets every contact's
         geom(root, G.mjGEOM_BOX, (x / 2 - 0.003, 0.002, z / 2 - 0.002), (0, -y / 2 - 0.001, z / 2),
              rgba=(0.95, 0.95, 0.9, 1), role="visual")
 
@@ -112,7 +115,8 @@ register_procedural(
           tags=("place_on", "place_in"), graspable=False, fixed_base=True), _draw_shelf, (0.6, 0.5, 0.35, 1))
 for (_name, _dims), _rgba in zip(BOOKS.items(), ((0.8, 0.2, 0.2, 1), (0.2, 0.45, 0.8, 1), (0.2, 0.6, 0.3, 1)),
                                  strict=True):
-    register_procedural(_info(_name, "book", _dims[:3], _dims[3], "a hardcover book lying flat, spine along -y"),
-                        _book(_dims), _rgba)
+    _kind = "paperback" if _name in BOOK_FRICTION else "hardcover"
+    register_procedural(_info(_name, "book", _dims[:3], _dims[3], f"a {_kind} book lying flat, spine along -y"),
+                        _book(_dims, BOOK_FRICTION.get(_name)), _rgba)
 register_procedural(_info("shoe_box", "container", SHOE_BOX_SIZE, 0.45, "a closed cardboard shoe box"),
                     _draw_shoe_box, (0.85, 0.6, 0.35, 1))
