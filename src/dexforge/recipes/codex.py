@@ -1,12 +1,14 @@
-"""CoDex pipeline: instruction -> tool + grounding -> goal pose -> functional grasps -> grasp-move-actuate
-(primitive alone, then after PPO) on randomized worlds -> the paper's four criteria, metrics and report.
+"""CoDex pipeline: instruction -> tool + grounding -> goal pose -> functional grasps (table-aware, screened
+in the scene: ``codex_select``) -> grasp-move-actuate (primitive alone, then after PPO, then the PPO policy
+validated per candidate) on randomized worlds -> the paper's four criteria, metrics and report.
 
 Run directory (``--out``): ``config.yaml``, ``transcript.jsonl``, ``grounding.json``, ``goal.json``,
-``grasps.json`` (each reused on a rerun: resumable), ``policy/`` (PPO checkpoint), renders, ``rollout.mp4``,
-``metrics.json``, ``report.html``.
+``grasps.json`` (each reused on a rerun: resumable), ``policy/`` (PPO checkpoint), renders,
+``rollout_*.mp4``, ``metrics.json``, ``report.html``.
 
 Evaluation worlds: ``candidates`` grasp candidates x ``trials`` randomized tool placements (shift and yaw),
-the same worlds for the initial candidates (primitive alone, zero action) and for the learned policy.
+the same worlds for the initial candidates (primitive alone, zero action), the learned policy and the
+validated one; validation worlds and training draws use other seeds.
 """
 
 from __future__ import annotations
