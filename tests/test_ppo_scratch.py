@@ -177,17 +177,18 @@ def test_bench_ppo_cli_rows(tmp_path):
     assert bad.exit_code != 0 and "rech" in (bad.output + str(bad.exception))
 
 
-def test_sb3_run_kept_and_loaded_gives_the_same_policy(tmp_path):
+def test_bench_resume_evaluates_kept_runs_instead_of_retraining(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from dexforge.learn.ppo import PPOConfig
-    from dexforge.learn.sb3_compare import load_sb3, train_sb3
+    from dexforge.learn.bench import PPOBenchConfig, scratch_rows
 
-    task = make_task("reach", num_envs=4, nthread=1)
-    cfg = PPOConfig(n_steps=8, batch_size=32, n_epochs=1, net_arch=[16])
-    pol, _, done = train_sb3(task, cfg, total_env_steps=64, seed=3, save_dir=tmp_path / "sb3")
-    kept = load_sb3(tmp_path / "sb3", task)
-    assert kept is not None and kept[1]["budget"] == 64 and kept[1]["env_steps"] == done == 64
-    assert kept[1]["ppo"] == cfg.to_dict() and kept[1]["seed"] == 3
-    obs = task.reset()
-    torch.testing.assert_close(kept[0](obs), pol(obs))
-    assert load_sb3(tmp_path / "none", task) is None
+    cfg = PPOBenchConfig(budgets={"reach": 64}, scratch_envs=4, eval_envs=4, sim_threads=1, work=str(tmp_path),
+                         resume=True)
+    first = scratch_rows("reach", cfg, tmp_path)
+    again = scratch_rows("reach", cfg, tmp_path)
+    assert [r["trainer"] for r in first] == ["dexforge", "sb3"] and not first[1]["reused"]
+    assert again[0]["resumed_steps"] == again[0]["env_steps"] == 64, "the finished dexforge run is not retrained"
+    assert again[1]["reused"] and again[1]["train_seconds"] == first[1]["train_seconds"]
+    assert [r["success_rate"] for r in again] == [r["success_rate"] for r in first]
+    assert all(r["num_envs"] == 4 for r in first)
+    kept = json.loads((tmp_path / "sb3_reach" / "sb3.json").read_text())
+    assert kept["budget"] == 64 and kept["env_steps"] == again[1]["env_steps"] and kept["seed"] == cfg.seed
