@@ -11,11 +11,11 @@ in one batched solve.
 A task subclass builds the scene (:meth:`scene_objects`, :meth:`randomization`) and gives, on torch tensors
 ``[N, ...]``: the reward terms (:meth:`terms`, weighted by ``cfg.weights``), the success test (:meth:`success`),
 its observation entries (:meth:`observe_task`) and the goals it samples at reset (:meth:`reset_task`). The
-base does the IK, auto-reset, time-outs and a one-time ``success_bonus``. Success ends the episode (unless
-``end_on_success`` is off), so the
-shaping terms are distances with negative weights (every step before success costs; ending early pays):
+base does the IK, auto-reset, time-outs and the ``success_bonus``. By default success ends the episode, so
+the shaping terms are distances with negative weights (every step before success costs; ending early pays):
 measured on reach, positive shaping plus a remaining-steps bonus reached 0.36-0.44 success at 80k env steps,
-distance penalties 1.00 at 60k (deterministic policy, 64 fresh worlds). Lift is the exception (see its module).
+distance penalties 1.00 at 60k (deterministic policy, 64 fresh worlds). Lift is the exception
+(``end_on_success`` off, positive terms, a binary gripper; see its module).
 """
 
 from __future__ import annotations
