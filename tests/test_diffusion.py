@@ -290,7 +290,7 @@ def test_epsilon_prediction_and_time_cap(demos):
     acts, pred = p.plan(ds.states[0, 0], get_task("door-open-90"), generator=torch.Generator().manual_seed(0))
     assert acts.shape == (8, 28) and np.all(np.isfinite(acts)) and np.all(np.isfinite(pred))
     with pytest.raises(ValueError):
-        train_all(ds, TrainConfig(prediction="v", methods=("joint",), dyn_steps=1), log=lambda m: None)
+        train_all(ds, TrainConfig(prediction="x0", methods=("joint",), dyn_steps=1), log=lambda m: None)
 
 
 def test_guidance_step_block_norm_gives_unit_rms_per_block():
