@@ -96,7 +96,7 @@ def test_press_goes_before_the_button_then_along_its_actuation_direction(drawer_
     assert tip + prim.offset == pytest.approx(site(sim) - np.array([0.0, 0.0, PRESS_DEPTH]), abs=1e-6)
 
 
-@pytest.mark.parametrize("dest,height", [("everyday/book", 0.04), ("everyday/bowl", 0.12), ("everyday/plate", 0.12)])
+@pytest.mark.parametrize("dest,height", [("everyday/book", 0.07), ("everyday/bowl", 0.12), ("everyday/plate", 0.12)])
 def test_carry_ends_lower_over_a_flat_support_than_over_a_container(dest, height):
     from dexforge.actions import StepContext, get_action, load_actions
     from dexforge.assets.objects import OBJECTS

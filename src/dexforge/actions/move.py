@@ -17,10 +17,10 @@ CARRY_HEIGHT_TOL = 0.05
 """Metres a carried object may be off the stage target's height (success, when the target is known)."""
 ABOVE_DEST = 0.12
 """Metres above the destination's top of the decomposer's carry target."""
-ABOVE_FLAT = 0.04
+ABOVE_FLAT = 0.07
 """Metres above a flat support's top (no container, at most ``FLAT_HEIGHT`` tall: a book, a plate) of the carry
 target: released from 12 cm above the book, the opening hand flung the block off it (stack release 0/8 on
-``franka_leap``)."""
+``franka_leap``; 1/8 at 4 cm and at 7 cm)."""
 FLAT_HEIGHT = 0.06
 
 
