@@ -18,16 +18,18 @@ def test_prior_ablation_rows_on_a_tiny_budget(tmp_path):
     from test_policy_chain import _cabinet
 
     task = _cabinet(tmp_path, {"object_pos": 0.0, "object_yaw": 0.0, "robot_qpos": 0.0})
-    out = prior_ablation(["--task-dir", str(task), "--stages", "1", "--priors", "tuned,generic", "--oracle",
+    out = prior_ablation(["--task-dir", str(task), "--stages", "1", "--priors", "tuned,generic,none", "--oracle",
                           "--num-envs", "2", "--pool", "2", "--episodes", "2", "--budgets", "32", "--no-trial-run",
                           "--work", str(tmp_path / "work"), "--out", str(tmp_path / "rows.json")])
     assert (tmp_path / "rows.json").is_file()
     rows = out["rows"]
-    assert [(r["stage"], r["prior"]) for r in rows] == [("01_grasp_cabinet", "tuned"), ("01_grasp_cabinet", "generic")]
-    for r in rows:
+    assert [(r["stage"], r["prior"]) for r in rows] == [("01_grasp_cabinet", p) for p in ("tuned", "generic", "none")]
+    tuned, generic, none = rows
+    for r in (tuned, generic):
         assert r["worlds"] == 2 and r["env_steps"] == 32 and r["residual_scale"] == [0.02, 0.15]
         assert r["delta"] == pytest.approx(r["after_ppo"] - r["prior_alone"])
-    tuned, generic = rows
+    # PPO alone: no prior to compare with, the stage keeps its decomposed control mode
+    assert none["prior_alone"] is None and none["delta"] is None and none["control_mode"] == "hand"
     # a door-handle grasp has no per-task constants: the generic prior is the tuned one, so the residual that
     # turns one into the other is zero and reproduces the same successes
     assert generic["prior_alone"] == tuned["prior_alone"] == 1.0
