@@ -6,8 +6,8 @@ form a group, and one policy per group is trained with PPO from scratch on all o
 configurations at once (world w plays configuration w mod C; the observation carries the targets), then
 evaluated on ``eval_envs`` held-out randomized worlds per configuration, next to zero actions on the same
 worlds. Success: mean keypoint distance < 5 cm after release and settling. The chain repeats this per
-round (re-render, the model sees its history, writes the next program or says done) for up to 4 rounds;
-a configuration's step counts when its stage succeeded in the executed world (its first evaluation world,
+round (re-render, the model sees its history, writes the next program or says done) for up to 5 rounds;
+a configuration has done k steps when k distinct objects' stages succeeded in the executed world (its first evaluation world,
 whose final state starts the next round). Rows are written to ``out/bench.json`` as they finish (a rerun
 skips finished rows).
 """
@@ -74,7 +74,7 @@ class _Config:
         self.owners = dict(zip(self.kps.ids, self.kps.objects, strict=True))
         self.history: list[dict] = []
         self.done = False
-        self.successes = 0
+        self.placed: set[str] = set()  # objects whose stage succeeded in the executed world
 
 
 def _ask(c: _Config, client, mode: str, d: Path, size) -> tuple[Any, np.ndarray | None, dict, np.ndarray]:
@@ -154,7 +154,8 @@ def _round(cs: list[_Config], active: list[int], client, mode: str, out: Path, k
             cs[i].history.append({"code": prog.code, "object": obj, "grasp": grasp, "success": ok0,
                                   "image": asked[i][3]})
             cs[i].scene = _moved_scene(cs[i].scene, {n: p[w[0]] for n, p in ev["poses"].items()})
-            cs[i].successes += int(ok0)
+            if ok0:
+                cs[i].placed.add(obj)
         progress(f"[iker bench] {out.parent.name}/{out.name} stage {k} {obj} ({'grasp' if grasp else 'push'}), {len(members)} "
                  f"configs: success {res['success_rate']:.2f} (zero action {res['zero_action_success_rate']:.2f}), "
                  f"{res['env_steps']} steps, {time.perf_counter() - t0:.0f} s")
@@ -192,8 +193,8 @@ def _chain_row(out: Path, client, cfg: BenchConfig, progress) -> dict[str, Any]:
         if not active:
             break
         _round(cs, active, client, "keypoint", out / "chain", k, cfg, progress, steps)
-        by_round.append([sum(1 for c in cs if c.successes > j) for j in range(3)])
-    per_step = [sum(1 for c in cs if c.successes > j) for j in range(3)]
+        by_round.append([sum(1 for c in cs if len(c.placed) > j) for j in range(3)])
+    per_step = by_round[-1] if by_round else [0, 0, 0]
     return {"scenario": "chain", "mode": "keypoint", "per_step": per_step, "per_step_by_round": by_round,
             "rounds": cfg.chain_rounds, "configs": cfg.configs,
             "done": sum(c.done for c in cs), "paper": [8, 5, 4], "train_steps": steps, **_clock(t0, c0, cfg.configs)}
