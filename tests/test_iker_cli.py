@@ -71,7 +71,7 @@ def test_bench_budget_per_row():
 
     cfg = BenchConfig()
     assert cfg.steps("shoe_push/keypoint") == cfg.train_steps == 60_000  # not listed: the default
-    assert cfg.steps("book_push/pose") == 30_000
+    assert cfg.steps("book_push/pose") == 30_000 and cfg.steps("book_push/keypoint") == 100_000
     assert cfg.steps("chain") == 40_000 and cfg.chain_rounds == 5
     full = BenchConfig(train_steps=150_000, budget={})  # what --full builds
     assert {full.steps(r) for r in ("shoe_place/keypoint", "chain", "book_reorient/pose")} == {150_000}

@@ -58,8 +58,8 @@ def register(app: typer.Typer) -> None:
     @sub.command("bench")
     def bench(out: Path = typer.Option(Path("runs/iker_bench"), "--out", help="bench directory (resumable)"),
               full: bool = typer.Option(False, "--full", help="150k PPO env steps per policy in every row (default: "
-                                                              "60k, 30k for shoe_place and the pose rows, 40k per "
-                                                              "chain round); one policy per scenario, mode and "
+                                                              "60k, 100k for book_push, 30k for the pose rows, 40k "
+                                                              "per chain round); one policy per scenario, mode and "
                                                               "moved object"),
               configs: int = typer.Option(10, help="configurations per scenario"),
               train_steps: int = typer.Option(0, help="PPO env steps per policy in every row (overrides --full)"),

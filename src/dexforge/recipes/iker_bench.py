@@ -53,9 +53,9 @@ class BenchConfig:
         return int(self.budget.get(row, self.train_steps))
 
 
-DEFAULT_BUDGET = {"chain": 40_000, **{f"{n}/pose": 30_000 for n in SCENARIOS}}
-"""The default bench's budgets below ``train_steps`` (sized for ~25 min of one core, see docs/iker.md): the
-chain's rounds at 40k, the pose baseline rows at half."""
+DEFAULT_BUDGET = {"book_push/keypoint": 100_000, "chain": 40_000, **{f"{n}/pose": 30_000 for n in SCENARIOS}}
+"""The default bench's budgets other than ``train_steps`` (sized for ~25 min of one core, see docs/iker.md):
+book push at 100k (0.42 at 60k, 0.93 at 100k), the chain's rounds at 40k, the pose baseline rows at half."""
 
 
 class _Config:
