@@ -14,7 +14,7 @@ keeps the best repetition. Stages:
 
 Learning rows (``kind: "scratch"``), per registered from-scratch task and trainer (``dexforge`` | ``sb3``):
 ``num_envs`` training worlds (the task's own or ``scratch_envs``), ``env_steps`` trained (the task's budget),
-``success_rate`` of the deterministic policy over ``eval_envs`` (64) fresh worlds (another seed), ``zero_action_success``
+``success_rate`` of the deterministic policy over ``eval_envs`` (256) fresh worlds (another seed), ``zero_action_success``
 (holding still) on the same worlds, ``seconds`` and the curve. With ``resume`` both trainers' runs in ``work``
 are picked up: dexforge's continues to the budget, SB3's is evaluated when its budget, seed and
 hyperparameters match (``reused``), else retrained.
@@ -64,8 +64,9 @@ class PPOBenchConfig:
     """Also measure SB3 (throughput and learning, same budget)."""
     scratch_envs: int = 64
     """Worlds of the from-scratch training runs of a task that names none (``ScratchTask.num_envs``)."""
-    eval_envs: int = 64
-    """Fresh worlds (seed ``seed + 1000``) on which every from-scratch success rate is measured."""
+    eval_envs: int = 256
+    """Fresh worlds (seed ``seed + 1000``) on which every from-scratch success rate is measured (256: at 64, one
+    episode is 0.016 and the two trainers' push rates differed by one episode, inside the sampling noise)."""
     budgets: dict[str, int] = field(default_factory=dict)
     """Task -> env-step budget overriding the registry's."""
     seed: int = 0
