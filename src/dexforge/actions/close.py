@@ -38,16 +38,15 @@ class PushShut(P.Articulate):
         handle = self.handle_fn(self.sim)[ids]  # [n, 3]
         palm = self.sim.palm_pos[ids]  # [n, 3]
         sign = np.sign(self.travel[ids])  # [n] closing direction in joint units
-        if not self.hinge:
+        if self.hinge:
+            arm = handle - self.anchor[ids]  # [n, 3]
+            per_unit = np.maximum(np.linalg.norm(arm, axis=-1), 0.05)  # [n] handle metres per radian
+            move = np.cross(self.axis[ids], arm) * sign[:, None] / per_unit[:, None]  # [n, 3] unit handle velocity
+        else:
+            per_unit = np.ones(len(ids))  # [n] a slide moves the handle one metre per joint unit
             move = self.axis[ids] * sign[:, None]  # [n, 3] world direction the handle moves while closing
-            gap = np.clip(((handle - palm) * move).sum(-1), 0.0, None)  # [n]
-            self.travel[ids] += sign * (gap + PUSH_MARGIN)
-            return
-        arm = handle - self.anchor[ids]  # [n, 3]
-        radius = np.maximum(np.linalg.norm(arm, axis=-1), 0.05)  # [n]
-        move = np.cross(self.axis[ids], arm) * sign[:, None] / radius[:, None]  # [n, 3] unit handle velocity
-        gap = np.clip(((handle - palm) * move).sum(-1), 0.0, None)
-        self.travel[ids] += sign * (gap + PUSH_MARGIN) / radius
+        gap = np.clip(((handle - palm) * move).sum(-1), 0.0, None)  # [n] palm-to-handle gap along the motion
+        self.travel[ids] += sign * (gap + PUSH_MARGIN) / per_unit
 
 
 @register
