@@ -49,6 +49,7 @@ def main() -> None:
 
     from dexforge.recipes.gendexhand import TaskRunner, TrainOptions
     from dexforge.tasks.pipeline import GenerateOptions, generate_tasks
+    from dexforge.utils.io import atomic_write_json
 
     torch.set_num_threads(1)
     os.environ.setdefault("MINARI_DATASETS_PATH", str(Path(a.work) / "datasets"))
@@ -92,8 +93,8 @@ def main() -> None:
                 row["error"] = f"{type(exc).__name__}: {exc}"[:400]
             row["seconds"] = round(time.perf_counter() - t0, 1)
             rows.append(row)
-            print(json.dumps(row))
-    Path(a.out).write_text(json.dumps({"rows": rows}, indent=2))
+            print(json.dumps(row), flush=True)
+            atomic_write_json(Path(a.out), {"rows": rows})  # after every row: a stopped bench keeps its rows
 
 
 def _randomize(task_dir: Path) -> dict:

@@ -172,7 +172,12 @@ def test_bench_ppo_cli_rows(tmp_path):
     assert [(r["stage"], r["num_envs"]) for r in rows] == [("joint_delta", 4), ("delta_pose", 4)]
     for r in rows:
         assert r["train_sps"] > 0 and r["sim_sps"] > 0
-        assert np.isclose(r["ratio"], r["train_sps"] / r["sim_sps"], rtol=1e-2)
+        tr, sim = np.array(r["train_windows_sps"]), np.array(r["sim_windows_sps"])
+        assert len(tr) == len(sim) == r["iterations"] == 7  # 8 iterations, the first a warm-up
+        assert np.isclose(r["ratio"], np.median(tr / sim), rtol=1e-2)  # paired: each iteration / its window
+        assert np.isclose(r["train_sps"], np.median(tr), rtol=1e-2) and set(r["update_threads"]) <= {1, 2}
+        assert 0.0 < r["ratio_own_actions"] < 1.0  # the iteration also acts and updates outside task.step
+        assert r["sim_own_sps"] > r["train_sps"]
     bad = CliRunner().invoke(app, ["bench", "ppo", "--tasks", "rech"])
     assert bad.exit_code != 0 and "rech" in (bad.output + str(bad.exception))
 

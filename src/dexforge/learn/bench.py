@@ -1,12 +1,16 @@
 """``dexforge bench ppo``: PPO training throughput beside the simulator's own rate, and from-scratch learning.
 
-Throughput rows (``kind: "throughput"``), per stage and N: ``sim_sps`` steps the same :class:`VecTask` (same
-scene, N, control mode, reward and success code, observations) with uniform random actions; ``train_sps`` is
-:func:`dexforge.learn.ppo.train`'s env steps per second over a whole iteration (rollout + update; the first
-iteration is warm-up); ``ratio = train_sps / sim_sps``; ``sb3_sps`` is SB3's PPO, same hyperparameters, same
-task, per whole iteration. The machine is shared, so each rate is the best of its windows (the sim is
-measured before, between and after the trainers; every window is in ``sim_windows_sps``), as ``bench sim``
-keeps the best repetition. Stages:
+Throughput rows (``kind: "throughput"``), per stage and N: ``train_sps`` is :func:`dexforge.learn.ppo.train`'s
+env steps per second over a whole iteration (rollout + update; median over the iterations after the first,
+a warm-up); after every iteration a twin :class:`VecTask` (same scene, N, control mode, reward and success
+code, observations) steps ``n_steps`` steps with uniform random actions, and ``sim_sps`` is the median of those
+windows (every window in ``sim_windows_sps``); ``ratio`` is the median of each iteration's rate over its own
+window's (``ratio_range`` the smallest and largest; the iterations' rates in ``train_windows_sps``), so both sides of a ratio share the load of their minute.
+``ratio_own_actions``: the share of each iteration spent inside ``task.step`` (median), i.e. the ratio against a
+simulator stepping the trainer's own actions from the same states (``sim_own_sps``); it isolates the
+trainer's overhead, which ``ratio`` mixes with how much more the physics costs on the policy's actions than
+on random ones (measured on ``delta_pose``: contacts). ``sb3_sps`` / ``sb3_ratio`` / ``sb3_ratio_own_actions``:
+SB3's PPO measured the same way, same hyperparameters, same task. Stages:
 
 * ``joint_delta``: a GenDexHand approach stage (``franka_leap`` + apple, control mode ``both``, joint-delta
   actions, palm-to-target reward and success) as :class:`~dexforge.learn.stage_task.StageTask`;
@@ -54,12 +58,13 @@ class PPOBenchConfig:
     """Throughput stages (``joint_delta``, ``delta_pose``)."""
     tasks: tuple[str, ...] | None = None
     """From-scratch tasks (None: reach, push; plus lift unless ``quick``)."""
-    iterations: int = 4
-    """PPO iterations per throughput row (the first is warm-up)."""
+    iterations: int = 8
+    """PPO iterations per throughput row (the first is warm-up), each followed by its sim window."""
     sim_threads: int = 2
     """Simulation threads."""
     torch_threads: int = 1
-    """``torch.set_num_threads`` during training (measured: 1 beats 2 when the sim uses both cores)."""
+    """``torch.set_num_threads`` during the rollout (measured: 1 beats 2 when the sim uses both cores); the
+    update's threads are ``PPOConfig.update_threads`` (chosen by timing)."""
     sb3: bool = True
     """Also measure SB3 (throughput and learning, same budget)."""
     scratch_envs: int = 64
@@ -135,48 +140,82 @@ def make_stage_task(stage: str, num_envs: int, *, sim_threads: int = 2, seed: in
 
 def sim_rate(task, steps: int, seed: int = 0) -> float:
     """Env steps/s of ``task.step`` with uniform random actions (reward, success, obs and resets included)."""
-    g = torch.Generator().manual_seed(seed)
-    task.reset()
-    n = task.num_envs
-    k = max(4, steps // n)
-    acts = torch.rand((k, n, task.num_actions), generator=g) * 2 - 1  # [k, N, A]
-    t0 = time.perf_counter()
-    with torch.inference_mode():
-        for i in range(k):
-            task.step(acts[i])
-    return k * n / (time.perf_counter() - t0)
+    return _SimWindow(task, seed)(max(4, steps // task.num_envs))
+
+
+class _SimWindow:
+    """``window(k)``: env steps/s of ``k`` steps of ``task`` with uniform random actions (a continuing episode
+    stream: the task is reset once, on the first window)."""
+
+    def __init__(self, task, seed: int):
+        self.task, self.gen, self.started = task, torch.Generator().manual_seed(seed), False
+
+    def __call__(self, k: int) -> float:
+        task, n = self.task, self.task.num_envs
+        if not self.started:
+            task.reset()
+            self.started = True
+        acts = torch.rand((k, n, task.num_actions), generator=self.gen) * 2 - 1  # [k, N, A]
+        t0 = time.perf_counter()
+        with torch.inference_mode():
+            for i in range(k):
+                task.step(acts[i])
+        return k * n / (time.perf_counter() - t0)
+
+
+def _paired(train_sps: list[float], sim_sps: list[float]) -> float:
+    """Median over iterations of (trainer rate / the sim window measured right after it)."""
+    return float(np.median([t / x for t, x in zip(train_sps, sim_sps, strict=True)]))
 
 
 def throughput_row(stage: str, n: int, cfg: PPOBenchConfig, work: Path, ppo: PPOConfig | None = None) -> dict:
+    """One throughput row. The simulator's rate is measured on a twin task (same scene, N, control mode, reward
+    and success code; seed + 1) with random actions in a window of ``n_steps`` steps right after every
+    training iteration, so each iteration has its own sim window under the same load; ``ratio`` is the median
+    over iterations (the first is warm-up) of the iteration's rate over its window's. Measured: on this shared
+    2-core machine windows a minute apart differed by up to 1.7x in one row, so a best-of-windows ratio moved
+    with the noise."""
     from dexforge.learn.ppo import train
 
     ppo = replace(ppo or PPOConfig(), threads=cfg.torch_threads)
     task = make_stage_task(stage, n, sim_threads=cfg.sim_threads, seed=cfg.seed)
+    twin = _SimWindow(make_stage_task(stage, n, sim_threads=cfg.sim_threads, seed=cfg.seed + 1), cfg.seed)
     steps = ppo.n_steps * n * cfg.iterations
     load0 = _load()
     torch.set_num_threads(cfg.torch_threads)
-    sims = [sim_rate(task, steps // 2, cfg.seed)]
-    res = train(task, ppo, work / f"tp_{stage}_{n}", total_env_steps=steps, seed=cfg.seed, progress=False)
-    hist = res.history[1:] or res.history  # the first iteration is warm-up
+    twin(ppo.n_steps)  # warm-up
+    sims: list[float] = []
+    res = train(task, ppo, work / f"tp_{stage}_{n}", total_env_steps=steps, seed=cfg.seed, progress=False,
+                on_iteration=lambda _row: sims.append(twin(ppo.n_steps)))
+    hist, sim_w = res.history[1:], sims[1:]  # the first iteration is warm-up
     it_sps = [h["sps"] for h in hist]
+    own = [h["task_seconds"] / (h["rollout_seconds"] + h["update_seconds"]) for h in hist]
+    pairs = [t / x for t, x in zip(it_sps, sim_w, strict=True)]
     update_share = float(np.mean([h["update_seconds"] / (h["rollout_seconds"] + h["update_seconds"]) for h in hist]))
-    sims.append(sim_rate(task, steps // 2, cfg.seed + 1))
-    row: dict[str, Any] = {"kind": "throughput", "stage": stage, "num_envs": n, "train_sps": round(max(it_sps), 1),
-                           "train_sps_mean": round(float(np.mean(it_sps)), 1)}
+    row: dict[str, Any] = {"kind": "throughput", "stage": stage, "num_envs": n,
+                           "train_sps": round(float(np.median(it_sps)), 1),
+                           "sim_sps": round(float(np.median(sim_w)), 1), "ratio": round(_paired(it_sps, sim_w), 3),
+                           "ratio_range": [round(min(pairs), 3), round(max(pairs), 3)],
+                           "ratio_own_actions": round(float(np.median(own)), 3),
+                           "sim_own_sps": round(float(np.median([ppo.n_steps * n / h["task_seconds"] for h in hist])), 1),
+                           "update_share": round(update_share, 3),
+                           "update_threads": sorted({int(h["update_threads"]) for h in hist})}
     if cfg.sb3:
         from dexforge.learn.sb3_compare import train_sb3
 
         secs: list[float] = []
-        train_sb3(task, ppo, total_env_steps=steps, seed=cfg.seed, iteration_seconds=secs)
-        sb3 = [ppo.n_steps * n / s for s in secs[1:] or secs]
-        sims.append(sim_rate(task, steps // 2, cfg.seed + 2))
-        row["sb3_sps"] = round(float(max(sb3)), 1) if sb3 else None
-    sim_sps = max(sims)
-    row.update({"sim_sps": round(sim_sps, 1), "ratio": round(row["train_sps"] / sim_sps, 3),
-                "update_share": round(update_share, 3), "n_steps": ppo.n_steps, "batch_size": ppo.batch_size,
-                "n_epochs": ppo.n_epochs, "sim_windows_sps": [round(x, 1) for x in sims]})
-    if row.get("sb3_sps"):
-        row["sb3_ratio"] = round(float(row["sb3_sps"] / sim_sps), 3)
+        task_secs: list[float] = []
+        sb3_sims: list[float] = []
+        train_sb3(task, ppo, total_env_steps=steps, seed=cfg.seed, iteration_seconds=secs,
+                  between_iterations=lambda: sb3_sims.append(twin(ppo.n_steps)), iteration_task_seconds=task_secs)
+        sb3 = [ppo.n_steps * n / x for x in secs[1:]]
+        if sb3:
+            row["sb3_sps"] = round(float(np.median(sb3)), 1)
+            row["sb3_ratio"] = round(_paired(sb3, sb3_sims[1:len(sb3) + 1]), 3)
+            row["sb3_ratio_own_actions"] = round(float(np.median([t / x for t, x in zip(task_secs[1:], secs[1:], strict=True)])), 3)
+    row.update({"n_steps": ppo.n_steps, "batch_size": ppo.batch_size, "n_epochs": ppo.n_epochs,
+                "iterations": len(it_sps), "train_windows_sps": [round(x, 1) for x in it_sps],
+                "sim_windows_sps": [round(x, 1) for x in sim_w]})
     row["load"] = [load0, _load()]
     return row
 

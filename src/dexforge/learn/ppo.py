@@ -32,6 +32,7 @@ from typing import Any
 import torch
 
 from dexforge.errors import ConfigError
+from dexforge.learn.cpu_speed import UpdateThreads, swap_tanh
 from dexforge.learn.vec_task import VecTask
 from dexforge.utils.io import atomic_write_json
 
@@ -85,8 +86,11 @@ class PPOConfig:
     checkpoint_every: int = 0
     """Write ``checkpoint.pt`` every this many env steps (0: only at the end)."""
     threads: int = 1
-    """``torch.set_num_threads`` during training (0: leave torch's setting). On the shared 2-core CPU 1 is best:
-    an update at N = 64 took 1.2 s with 1 thread and 21 s with 2 (load 14.7; the sim threads compete)."""
+    """``torch.set_num_threads`` during the rollout (0: leave torch's setting). On the shared 2-core CPU 1 is
+    best: the policy's forward pass is small and the sim threads need the cores."""
+    update_threads: int = 0
+    """``torch`` threads of each update (the sim is idle then). 0: timed and chosen between 1 and the CPU count
+    while training (:class:`~dexforge.learn.cpu_speed.UpdateThreads`; the weights do not depend on it)."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -95,6 +99,8 @@ class PPOConfig:
         for name in ("n_steps", "batch_size", "n_epochs"):
             if getattr(self, name) < 1:
                 raise ConfigError("must be >= 1", f"ppo.{name}")
+        if self.update_threads < 0:
+            raise ConfigError("must be >= 0 (0: chosen by timing)", "ppo.update_threads")
         if self.schedule not in ("fixed", "adaptive"):
             raise ConfigError("must be 'fixed' or 'adaptive'", "ppo.schedule")
         if not self.net_arch:
@@ -146,6 +152,8 @@ def _build(env, cfg: PPOConfig):
         alg = PPO.construct_algorithm(env.get_observations(), env, rsl_config(cfg, env.num_envs), "cpu")
     if cfg.zero_init_actor:
         zero_output_layer(alg.actor)
+    swap_tanh(alg.actor)
+    swap_tanh(alg.critic)
     return alg
 
 
@@ -187,8 +195,12 @@ class _Progress:
 
 
 def train(task: VecTask, cfg: PPOConfig | None, out_dir: str | Path, *, total_env_steps: int, seed: int = 0,
-          resume: bool = False, progress: bool = True, checkpoint_name: str = CHECKPOINT) -> TrainResult:
+          resume: bool = False, progress: bool = True, checkpoint_name: str = CHECKPOINT,
+          on_iteration: Callable[[dict[str, float]], None] | None = None) -> TrainResult:
     """Train PPO on ``task`` until ``total_env_steps`` env steps (summed over worlds); see the module docstring.
+
+    ``on_iteration``: called with each iteration's history row after the iteration (outside its timing; the
+    throughput bench steps the simulator there, so that the two rates are measured side by side).
 
     ``checkpoint_name``: file name of the checkpoint in ``out_dir`` (GenDexHand stage directories keep
     ``model.zip``; ``torch.save`` writes a zip archive)."""
@@ -203,6 +215,7 @@ def train(task: VecTask, cfg: PPOConfig | None, out_dir: str | Path, *, total_en
     old_threads = torch.get_num_threads()
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
+    roll_threads, upd_threads = torch.get_num_threads(), UpdateThreads(cfg.update_threads)
     try:
         torch.manual_seed(seed)
         env = make_rsl_env(task, normalize_reward=cfg.normalize, gamma=cfg.gamma)
@@ -237,12 +250,16 @@ def train(task: VecTask, cfg: PPOConfig | None, out_dir: str | Path, *, total_en
                     alg.process_env_step(obs, rew, dones, extras)
                 alg.compute_returns(obs)
             t_roll = time.perf_counter() - t_it
+            n_upd = upd_threads.choose()
+            torch.set_num_threads(n_upd)
             losses, stats = alg.update()
+            torch.set_num_threads(roll_threads)
+            upd_threads.record(n_upd, time.perf_counter() - t_it - t_roll)
             done += per_iter
             it += 1
             dt = time.perf_counter() - t_it
             row = {"env_steps": float(done), **env.pop_stats(), "sps": per_iter / dt, "rollout_seconds": t_roll,
-                   "update_seconds": dt - t_roll}
+                   "update_seconds": dt - t_roll, "update_threads": float(n_upd)}
             history.append(row)
             if writer is not None:
                 for k, v in row.items():
@@ -253,6 +270,8 @@ def train(task: VecTask, cfg: PPOConfig | None, out_dir: str | Path, *, total_en
                 for k, v in stats.items():
                     writer.add_scalar(k, v, done)
             bar.update(done, row)
+            if on_iteration is not None:
+                on_iteration(row)
             if cfg.checkpoint_every and done - last_ckpt >= cfg.checkpoint_every and done < total_env_steps:
                 _save(out / checkpoint_name, alg, env, done, it, meta)
                 _write_summary(out, task, cfg, seed, done, seconds_before + time.perf_counter() - t0, history)
@@ -317,6 +336,7 @@ def load_policy(out_dir: str | Path, *, deterministic: bool = True,
     actor_cfg.pop("class_name")
     actor = MLPModel(dummy, {"actor": ["policy"]}, "actor", num_actions, **actor_cfg)
     actor.load_state_dict(state["alg"]["actor_state_dict"])
+    swap_tanh(actor)
     actor.eval()
 
     def policy(obs) -> torch.Tensor:

@@ -9,6 +9,7 @@ SB3 ``VecNormalize`` recipe; rsl-rl has none), clipped to ``±clip_reward``.
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import torch
@@ -81,7 +82,9 @@ def make_rsl_env(task: VecTask, *, normalize_reward: bool, gamma: float):
             return self._obs
 
         def step(self, actions: torch.Tensor):
+            t0 = time.perf_counter()
             obs, rew, dones, extras = self.task.step(actions.clamp(-1.0, 1.0))
+            self.task_seconds += time.perf_counter() - t0
             self.episode_length_buf += 1
             self.episode_length_buf[dones] = 0
             self.raw_reward_sum += float(rew.sum())
@@ -101,13 +104,16 @@ def make_rsl_env(task: VecTask, *, normalize_reward: bool, gamma: float):
             self.raw_reward_sum = 0.0
             self.done_count = 0
             self.success_done = 0
+            self.task_seconds = 0.0
 
         def pop_stats(self) -> dict[str, float]:
-            """Per-step mean of each reward term, mean raw reward, success rate of the episodes that ended."""
+            """Per-step mean of each reward term, mean raw reward, success rate of the episodes that ended, and
+            ``task_seconds``: the time spent inside ``task.step`` (physics, IK, reward, resets)."""
             n = max(self.steps, 1)
             out = {f"reward/{k}": v / n for k, v in self.term_sums.items()}
             out["reward/total"] = self.raw_reward_sum / (n * self.num_envs)
             out["rollout/episodes"] = float(self.done_count)
+            out["task_seconds"] = self.task_seconds
             if self.done_count:
                 out["rollout/success_rate"] = self.success_done / self.done_count
             self.clear_stats()
