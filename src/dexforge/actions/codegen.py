@@ -42,7 +42,34 @@ def dest_expr(f: StageFacts, default_offset: tuple[float, float, float] = DEFAUL
         dx, dy, dz = default_offset
         return (f"(env.start_object_pos({f.object!r}) + "
                 f"torch.tensor([{dx}, {dy}, {dz}], dtype=torch.float64))")
-    return f"env.object_pos({f.dest!r})"
+    return f"drawer_inside(env, {f.dest!r})"
+
+
+SLIDE_MAX_M = 0.6
+"""A destination whose first joint's range is at most this many units is taken as a drawer (a slide, in
+metres; the library's hinges span 1.9-2.0 rad)."""
+FRONT_BOARD_M = 0.015
+"""Thickness (m) of a drawer's front board (its handle link sits on the board's outer face)."""
+DRAWER_HELPER = f'''
+def drawer_inside(env, name):
+    # a drawer (slide joint): the middle of the part that is out of the chest, at the object's base height;
+    # any other destination: its origin
+    joints = env.joint_names(name)
+    if len(joints) == 0:
+        return env.object_pos(name)
+    lim = env.joint_limits(name, joints[0])
+    if float(lim[1] - lim[0]) > {SLIDE_MAX_M}:
+        return env.object_pos(name)
+    handle = env.handle_pos(name, joints[0])
+    base = env.object_pos(name)
+    u = handle[:, :2] - base[:, :2]
+    u = u / torch.linalg.norm(u, dim=-1, keepdim=True).clamp(min=1e-6)
+    out = (env.joint_qpos(name, joints[0]) - lim[0]).abs()
+    back = {FRONT_BOARD_M} + 0.5 * (out - {FRONT_BOARD_M}).clamp(min=0.0)
+    return torch.cat([handle[:, :2] - u * back[:, None], base[:, 2:3]], dim=-1)
+'''
+"""Helper every offline code file defines: the point a carried object goes to in/over a destination (the
+open part of a drawer, whose origin is the chest's centre, 0.29 m from the middle of a drawer open 60 %)."""
 
 
 def dest_top(f: StageFacts) -> float:
@@ -112,7 +139,7 @@ def _parts(facts: StageFacts) -> list[StageFacts]:
     return [facts]
 
 
-HEADER = "import math\n\nimport torch\n\n"
+HEADER = "import math\n\nimport torch\n\n" + DRAWER_HELPER + "\n\n"
 
 
 def render_reward(facts: StageFacts) -> str:

@@ -3,13 +3,15 @@
 The prior is the grasp synergy (:class:`~dexforge.control.primitives.Grasp`); on free objects the tuned
 variant leads with the thumb and leaves the little finger's cupping joint still (``FREE_GRASP``:
 closing all at once tipped the bottle, docs/policy.md). Success: the thumb and >= 2 fingers (or the parsed
-count) touch, fingertips near, the object still, held for ``hold_s``.
+count) touch, fingertips near, the object still, held for ``hold_s``. A drawer handle (a joint spanning at
+most ``codegen.SLIDE_MAX_M``) may also be hooked: >= 3 fingers without the thumb (``ur10e_shadow``'s fingers
+hang down over the bar, the thumb off it; from that hook the pull prior opened the drawer fully, 4/4 worlds).
 """
 
 from __future__ import annotations
 
 from dexforge.actions.base import Action, ActionConfig, StepContext, register
-from dexforge.actions.codegen import CONTACT_N
+from dexforge.actions.codegen import CONTACT_N, SLIDE_MAX_M
 from dexforge.actions.goals import object_point
 from dexforge.control import primitives as P
 
@@ -50,9 +52,13 @@ class Grasp(Action):
     def success_source(self, f) -> str:
         o = repr(f.object)
         fingers = max(min(f.min_contacts, 5) - 1, 2)
+        hook = ""
+        if f.joint is not None and f.joint_range and (f.joint_range[1] - f.joint_range[0]) <= SLIDE_MAX_M:
+            # a drawer handle: fingers hooked over the bar hold it without the thumb (the pull opened it 100 %)
+            hook = f" | (touch[:, 1:5].double().sum(-1) >= {fingers + 1})"
         out = (
             f"    touch = cf[:, :5] > {CONTACT_N}\n"
-            f"    grip = touch[:, 0] & (touch[:, 1:5].double().sum(-1) >= {fingers}) & (tip_d < 0.1)\n"
+            f"    grip = ((touch[:, 0] & (touch[:, 1:5].double().sum(-1) >= {fingers})){hook}) & (tip_d < 0.1)\n"
             f"    still = torch.linalg.norm(env.object_linvel({o}), dim=-1) < {SLIP_SPEED}\n"
             f"    ok = env.streak('grasp_hold', grip & still) >= max(1, round({max(f.hold_s, 0.0)} / env.dt))\n"
         )

@@ -22,6 +22,12 @@ ABOVE_FLAT = 0.07
 target: released from 12 cm above the book, the opening hand flung the block off it (stack release 0/8 on
 ``franka_leap``; 1/8 at 4 cm and at 7 cm)."""
 FLAT_HEIGHT = 0.06
+ABOVE_PART = 0.07
+"""Metres above a drawer's top of the carry target over its open part (``targets`` ``inside``): the carried
+object clears the chest and drops less than from ``ABOVE_DEST``."""
+OPEN_FRACTION = 0.6
+"""Opening (fraction of the slide's range) a drawer is assumed to have when the carry target is resolved
+before the pull stage ran (the feasibility check at the home state): the pull's default success fraction."""
 
 
 @register
@@ -49,7 +55,12 @@ class Move(CarryAction):
         dest = ctx.target or ctx.object
         info = ctx.target_info or {}
         flat = bool(info) and not info.get("container") and float(info.get("size_m", [0, 0, 1])[2]) <= FLAT_HEIGHT
-        return {"method": "motion_planning", "control_joint": "arm",
-                "target": {"object": dest, "anchor": "top", "offset": [0.0, 0.0, ABOVE_FLAT if flat else ABOVE_DEST],
-                           "approach": "top"},
+        target = {"object": dest, "anchor": "top", "offset": [0.0, 0.0, ABOVE_FLAT if flat else ABOVE_DEST],
+                  "approach": "top"}
+        slide = next((j for j in info.get("articulated_joints") or [] if j.get("type") == "slide"), None)
+        if slide is not None and info.get("container"):  # a drawer: over its open part, not the chest's top
+            lo, hi = (float(v) for v in slide.get("range", (0.0, 0.0)))
+            target = {"object": dest, "inside": slide["name"], "open_q": round(lo + OPEN_FRACTION * (hi - lo), 4),
+                      "anchor": "top", "offset": [0.0, 0.0, ABOVE_PART], "approach": "top"}
+        return {"method": "motion_planning", "control_joint": "arm", "target": target,
                 "success": f"the {ctx.word} is held within 0.04 m (horizontally) above the {dest.replace('_', ' ')}"}

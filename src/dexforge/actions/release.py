@@ -47,7 +47,7 @@ class Release(Action):
         out = ("    free = (cf <= " + str(CONTACT_N) + ").all(-1) & (tip_d > 0.05)\n"
                f"    rest = torch.linalg.norm(env.object_linvel({o}), dim=-1) < {REST_SPEED}\n")
         if f.dest is not None:
-            out += (f"    dest = env.object_pos({f.dest!r})\n"
+            out += (f"    dest = drawer_inside(env, {f.dest!r})\n"
                     f"    dxy = torch.linalg.norm(env.object_pos({o})[:, :2] - dest[:, :2], dim=-1)\n"
                     f"    rest = rest & (dxy < {max(f.distance, IN_DEST)})"
                     f" & (env.object_pos({o})[:, 2] - dest[:, 2] < {dest_top(f) + RIM_CLEARANCE:.4f})\n")

@@ -29,7 +29,11 @@ def register(app: typer.Typer) -> None:
         workers: int = typer.Option(None, "--workers", min=1, help="Local pool size (default: the cores)."),
         json_out: bool = typer.Option(False, "--json"),
     ):
-        """Propose, configure, render-and-refine and decompose NUM tasks into OUT/<task_name>/."""
+        """Propose, configure, render-and-refine and decompose NUM tasks into OUT/<task_name>/.
+
+        Exits 1 when any task failed (an instruction it cannot map, a proposal it could not validate, a scene
+        that stays kinematically infeasible after refinement), naming the first failure; the other tasks are
+        still written."""
         from dexforge.errors import DexforgeError
         from dexforge.tasks.pipeline import GenerateOptions, generate_tasks
 
@@ -60,6 +64,10 @@ def register(app: typer.Typer) -> None:
         else:
             typer.echo(f"{m['num_tasks']} tasks in {out}: {m['frac_pass_before_refine']:.0%} pass every check before "
                        f"refinement, {m['frac_pass_after_refine']:.0%} after; {m['seconds_per_task']:.1f} s/task")
+        failed = [t for t in summary.tasks if t.error]
+        if failed:  # a task that cannot be trained as written (e.g. kinematically infeasible) is a failure
+            first = failed[0]
+            fail(f"{len(failed)} of {len(summary.tasks)} task(s) failed; {first.task_dir or '-'}: {first.error}")
 
     @app.command("refine")
     def refine(

@@ -658,10 +658,14 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
     """Palm pose (pos [3], quat [4]) that puts the target's object point at the middle of the fingers, a
     finger's thickness out of the palm, ``standoff`` m further back along the palm normal (a pre-grasp).
 
-    Handles of hinged/sliding doors: the palm faces the door (normal into it), fingers along the door toward
-    its hinge side, wrapping the bar. Free objects: the orientation of the target's ``approach``.
+    Handles of hinged doors: the palm faces the door (normal into it), fingers along the door away from its
+    hinge side (:data:`FINGERS_TO_HINGE`), wrapping the bar. Drawer (slide) handles: the palm faces the front,
+    fingers pointing **down** across the horizontal bar, the palm above it. The old rule (fingers away from the
+    slide's anchor, which lies below the handle) put the ``franka_leap`` palm 10 cm under the handle, 3 cm
+    above the table (every IK solution collided: "open the drawer" ``ik_failed``), and laid the
+    ``ur10e_shadow`` fingers along the bar (the pull lost the handle: 0/64). Free objects: the orientation of the target's ``approach``.
     """
-    from dexforge.control.targets import approach_frame, resolve_target_pose
+    from dexforge.control.targets import approach_frame, pose_variant, resolve_target_pose
     from dexforge.utils.quat import quat_to_mat
 
     data = sim.world_data(world)
@@ -681,10 +685,17 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
         jid = int(np.flatnonzero(sim.model.jnt_qposadr == jl.qpos_adr)[0])
         toward_hinge = data.xanchor[jid] - centre
         toward_hinge -= (toward_hinge @ normal) * normal
-        for x_ref in (np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0])):
-            rot = approach_frame(normal, x_ref)
-            if (rot @ fdir) @ toward_hinge * FINGERS_TO_HINGE > 0 or np.linalg.norm(toward_hinge) < 1e-6:
-                break
+        frames = [approach_frame(normal, np.array([0.0, 0.0, z])) for z in (1.0, -1.0)]
+        slide = sim.model.jnt_type[jid] == mujoco.mjtJoint.mjJNT_SLIDE
+        if slide:  # fingers down across the bar: the palm above it (both robots' hands)
+            side = np.cross(np.array([0.0, 0.0, 1.0]), normal)
+            frames += [approach_frame(normal, s * side) for s in (1.0, -1.0)] if np.linalg.norm(side) > 1e-6 else []
+            rot = min(frames, key=lambda r: float((r @ fdir)[2]))
+        else:
+            for rot in frames:
+                if (rot @ fdir) @ toward_hinge * FINGERS_TO_HINGE > 0 or np.linalg.norm(toward_hinge) < 1e-6:
+                    break
+        rot = pose_variant(rot, float(target.get("yaw", 0.0)), float(target.get("pitch", 0.0)))
     else:
         size = 0.03
         if obj is not None and obj.geom_ids.size:

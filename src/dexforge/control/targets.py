@@ -14,6 +14,10 @@ Schema (every key optional unless noted; unknown keys are ignored so the task la
     Point of the object used when neither ``site`` nor ``handle`` is given: ``center`` (default, centre of
     the world-aligned bounding box of the object's geoms), ``top`` (centre of the box's top face) or
     ``origin`` (the object's root body origin, the bottom centre for resting objects).
+``inside``
+    For a drawer: its slide joint name (or ``true``): the anchor is over the middle of the part's stretch
+    outside the carcass (where an object can be dropped in), computed as if the drawer were open ``open_q``
+    (joint units) when it is open less; ``anchor`` sets the height over the whole object (default ``top``).
 ``pos``
     Absolute world position [3] (m) instead of an object anchor.
 ``offset``
@@ -26,6 +30,11 @@ Schema (every key optional unless noted; unknown keys are ignored so the task la
     Explicit palm-normal direction [3] (world), overriding ``approach``.
 ``yaw``
     Rotation (rad) of the palm about its normal, applied after the approach frame is built.
+``pitch``
+    Rotation (rad) that tips a horizontal palm normal down toward the table (positive: the palm looks down
+    more; about the horizontal axis ``up x normal``), applied after ``yaw``. ``yaw`` and ``pitch`` are the
+    members of :data:`POSE_FAMILY` that the generator's feasibility check writes into a stage target when the
+    plain approach frame has no collision-free IK solution.
 ``quat``
     Explicit palm orientation [w, x, y, z], overriding ``approach``/``approach_dir``/``yaw``.
 
@@ -47,6 +56,18 @@ from dexforge.utils.quat import quat_from_mat
 
 APPROACHES = ("top", "side", "front")
 ANCHORS = ("center", "top", "origin")
+FRONT_BOARD_M = 0.015
+"""Thickness (m) of a drawer's front board, inside which :func:`_inside_anchor` puts its point (the generated
+drawer's board)."""
+POSE_FAMILY: tuple[tuple[float, float], ...] = (
+    (0.0, 0.0), (0.0, 0.35), (0.0, 0.7), (np.pi / 2, 0.0), (-np.pi / 2, 0.0), (np.pi / 2, 0.35),
+    (-np.pi / 2, 0.35), (0.0, 1.05), (np.pi, 0.0), (np.pi, 0.35),
+)
+"""(yaw, pitch) palm variants (rad) tried in this order when a stage's palm pose has no collision-free IK
+solution: the plain frame, pitched down 20 / 40 deg, rolled a quarter turn either way about the palm normal
+(plain and pitched 20 deg), pitched down 60 deg, a half turn. Measured on ``franka_leap`` (LEAP hand on the
+Franka wrist): a horizontal palm normal 0.3 m from the base has IK only pitched down 40 deg; from 0.4 m the
+plain frame works at 0.10-0.32 m height (``docs/actions.md``)."""
 
 
 def _vec(target: Mapping[str, Any], key: str, n: int) -> np.ndarray:
@@ -114,6 +135,8 @@ def _anchor(built, data: mujoco.MjData, target: Mapping[str, Any]) -> tuple[np.n
             lo, hi = geoms_aabb(model, data, geoms)
             return (lo + hi) / 2, f"{name}.handle[{joint.name}]"
         return data.xpos[body].copy(), f"{name}.handle[{joint.name}]"
+    if target.get("inside") not in (None, False):
+        return _inside_anchor(built, data, target, obj, name), f"{name}.inside[{target['inside']}]"
     anchor = str(target.get("anchor", "center"))
     if anchor not in ANCHORS:
         raise ConfigError(f"unknown anchor '{anchor}' (use one of {', '.join(ANCHORS)})", "target.anchor")
@@ -124,6 +147,55 @@ def _anchor(built, data: mujoco.MjData, target: Mapping[str, Any]) -> tuple[np.n
     if anchor == "top":
         centre[2] = hi[2]
     return centre, f"{name}.{anchor}"
+
+
+def _inside_anchor(built, data: mujoco.MjData, target: Mapping[str, Any], obj, name: str) -> np.ndarray:
+    """Point over the open part of a drawer (``inside``: its slide joint): horizontally the middle of the part's
+    stretch outside the carcass, as if open ``open_q`` (joint units) when it is open less; height from
+    ``anchor`` over the whole object (``top``: its top face, so a carried object clears the carcass)."""
+    model = built.model
+    j = target["inside"]
+    slides = [jl for jl in obj.joints.values()
+              if model.jnt_type[np.flatnonzero(model.jnt_qposadr == jl.qpos_adr)[0]] == mujoco.mjtJoint.mjJNT_SLIDE]
+    joint = slides[0] if (j is True and slides) else obj.joints.get(str(j))
+    if joint is None or joint not in slides:
+        known = ", ".join(jl.name for jl in slides) or "none"
+        raise ConfigError(f"object '{name}' has no slide joint '{j}' to put something inside (slide joints: {known})",
+                          "target.inside")
+    jid = int(np.flatnonzero(model.jnt_qposadr == joint.qpos_adr)[0])
+    axis = data.xaxis[jid].copy()
+    axis[2] = 0.0
+    if np.linalg.norm(axis) < 1e-6:
+        raise ConfigError(f"joint '{joint.name}' of '{name}' does not slide horizontally", "target.inside")
+    axis /= np.linalg.norm(axis)
+    lo, hi = (float(v) for v in joint.range)
+    opening = axis if hi > lo else -axis  # world direction the part moves while it opens
+    q = float(data.qpos[joint.qpos_adr])
+    q_use = max(q, float(target.get("open_q", q))) if hi > lo else min(q, float(target.get("open_q", q)))
+    shift = abs(q_use - q)  # metres the part still has to come out
+    part = int(model.jnt_bodyid[jid])
+    body_of = model.geom_bodyid
+    handle = joint.handle_body_id
+    geoms = np.flatnonzero((body_of == part) | ((model.body_parentid[body_of] == part) & (body_of != handle)))
+    geoms = geoms[body_of[geoms] != (handle if handle is not None else -1)]
+    front = max(_support(model, data, g, opening) for g in geoms) + shift  # the part's front face along `opening`
+    out_len = abs(q_use - lo)  # the stretch of the part outside the carcass
+    lo_b, hi_b = geoms_aabb(model, data, geoms)
+    centre = (lo_b + hi_b) / 2 + shift * opening
+    along = front - FRONT_BOARD_M - 0.5 * max(out_len - FRONT_BOARD_M, 0.0)
+    point = centre + (along - centre @ opening) * opening
+    olo, ohi = geoms_aabb(model, data, obj.geom_ids)
+    anchor = str(target.get("anchor", "top"))
+    point[2] = {"top": ohi[2], "center": 0.5 * (olo[2] + ohi[2])}.get(anchor, lo_b[2])
+    return point
+
+
+def _support(model: mujoco.MjModel, data: mujoco.MjData, g: int, n: np.ndarray) -> float:
+    """Largest projection on the unit direction ``n`` [3] of geom ``g``'s bounding box corners (world)."""
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+    c, h = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+    world = (c + signs * h) @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
+    return float((world @ n).max())
 
 
 def approach_frame(normal: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
@@ -178,9 +250,21 @@ def resolve_target_pose(built, data: mujoco.MjData, target: Mapping[str, Any]) -
             left = np.cross(up, fwd)  # horizontal, perpendicular to fwd
             side = 1.0 if (anchor[1] - base[1]) >= 0 else -1.0
             normal, x_ref = side * left, up  # object left of the robot: palm comes from its right, facing +left
-    rot = approach_frame(normal, x_ref)
-    yaw = float(target.get("yaw", 0.0))
+    rot = pose_variant(approach_frame(normal, x_ref), float(target.get("yaw", 0.0)), float(target.get("pitch", 0.0)))
+    return pos, quat_from_mat(rot)
+
+
+def pose_variant(rot: np.ndarray, yaw: float = 0.0, pitch: float = 0.0) -> np.ndarray:
+    """Palm frame [3, 3] turned ``yaw`` rad about its own normal (z column), then tipped ``pitch`` rad about the
+    world-horizontal axis ``up x normal`` (a horizontal normal tips toward -z; for a vertical normal the palm y
+    axis is used)."""
+    rot = np.asarray(rot, dtype=float)
     if yaw:
         c, s = np.cos(yaw), np.sin(yaw)
         rot = rot @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return pos, quat_from_mat(rot)
+    if pitch:
+        k = np.cross([0.0, 0.0, 1.0], rot[:, 2])
+        k = rot[:, 1] if np.linalg.norm(k) < 1e-6 else k / np.linalg.norm(k)
+        kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        rot = (np.eye(3) + np.sin(pitch) * kx + (1 - np.cos(pitch)) * kx @ kx) @ rot  # Rodrigues, world frame
+    return rot

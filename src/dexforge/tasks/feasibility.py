@@ -26,6 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from dexforge.control.targets import POSE_FAMILY
 from dexforge.scene.config import RandomizationConfig, SceneConfig
 from dexforge.tasks.checks import Check, SceneReport
 
@@ -41,27 +42,56 @@ IK_RESTARTS = 6
 """Random IK restarts per target (the run's planner uses 12)."""
 MAX_CANDIDATES = 8
 """Largest number of relocations the offline critic tries for one infeasible object."""
+FARTHER_M = (0.12, 0.18)
+"""Metres an articulated object is also tried farther from the base (same bearing), after the closer spots:
+an open drawer 0.70 m from the ``franka_leap`` base put its handle 0.30 m and the pre-grasp pose in front
+of it 0.22 m from the base, where no palm variant has a collision-free IK solution (the arm folds onto its
+own base links)."""
+ARTICULATE = ("open", "pull", "close")
+"""Actions whose end pose (the part at its goal) is checked too: on ``franka_leap`` a drawer whose handle
+approach was feasible stalled at 45 % open (60 % needed) with the palm 0.35 m from the base."""
+OPEN_FRACTION = 0.6
+"""Goal fraction of an open / pull stage whose success sentence names none (the action's default)."""
+RETRY_REASONS = ("ik_failed", "goal_in_collision")
+"""Planning failures after which the next palm variant of :data:`dexforge.control.targets.POSE_FAMILY` is
+tried: the goal pose itself has no collision-free IK solution. A goal with a solution but no path
+(``no_plan``: the microwave at the table's edge) is the placement's fault and is relocated; a start in
+collision or a bad target is not the palm's fault either (and each ``no_plan`` costs the planner's 5 s)."""
 
 
-def stage_targets(stages: Sequence) -> list[dict]:
+def stage_targets(stages: Sequence, *, articulate: bool = False) -> list[dict]:
     """``[{stage, kind, target, held}]`` for every motion-planning stage with a target.
 
-    ``kind`` is ``grasp`` (an approach followed by a grasp), ``carry`` (a move while an object is held) or
-    ``pose``; ``held`` names the held object of a carry.
+    ``kind`` is ``grasp`` (an approach followed by a grasp), ``carry`` (a move while an object is held),
+    ``pose``, or (with ``articulate``, as the generator asks) ``articulate``: an RL open / pull / close stage
+    after an approach to a handle, checked at the palm pose where the part's motion ends (the joint at the
+    success sentence's fraction, ``fraction``; ``closing`` for close; ``grasped`` when the handle is held);
+    ``held`` names the held object of a carry.
     """
     out: list[dict] = []
     held: str | None = None
+    last_handle: dict | None = None  # the handle target of the latest approach (open / pull / close act on it)
+    held_handle = False
     items = [s if isinstance(s, dict) else s.model_dump(mode="json", exclude_none=True) for s in stages]
     for i, st in enumerate(items):
         words = f"{st.get('name', '')} {st.get('instruction', '')}".lower()
         act = _action(st)
         if act == "grasp":
             held = _object_of(st, items[i - 1] if i else None)
+            held_handle = last_handle is not None and held == last_handle.get("object")
         elif act == "release":
             held = None
         tgt = st.get("target")
+        if articulate and act in ARTICULATE and last_handle is not None:  # the palm where the part's motion ends
+            m = re.search(r"(\d+(?:\.\d+)?)\s*%", str(st.get("success", "")))
+            frac = float(m.group(1)) / 100.0 if m else (0.0 if act == "close" else OPEN_FRACTION)
+            out.append({"stage": st.get("name", f"stage_{i}"), "kind": "articulate", "target": dict(last_handle),
+                        "held": None, "closing": act == "close", "fraction": frac, "grasped": held_handle})
         if st.get("method") != "motion_planning" or not isinstance(tgt, dict) or "object" not in tgt:
             continue
+        if tgt.get("handle") not in (None, False):
+            last_handle = {k: v for k, v in tgt.items() if k in ("object", "handle", "approach")}
+            held_handle = False
         nxt = _action(items[i + 1]) if i + 1 < len(items) else ""
         if act == "approach" and nxt == "grasp":
             kind = "grasp"
@@ -96,6 +126,13 @@ def _goal(sim, item: dict):
     from dexforge.control.targets import resolve_target_pose
 
     tgt = dict(item["target"])
+    if item["kind"] == "articulate":  # the world's data already holds the part at its goal
+        ignore = [str(tgt["object"])]
+        if item.get("grasped"):
+            pos, quat = grasp_pose(sim, 0, tgt)
+            return pos, quat, ignore
+        pos, quat = resolve_target_pose(sim.scene, sim.world_data(0), tgt)
+        return pos, quat, ignore
     if item["kind"] == "grasp":
         obj = str(tgt["object"])
         joints = list(sim.joint_names(obj)) if obj in sim.layout.objects else []
@@ -114,6 +151,25 @@ def _goal(sim, item: dict):
     return pos, quat, list(tgt.get("ignore_objects", ()))
 
 
+def _set_part_goal(sim, item: dict):
+    """Put world 0's part at the goal of an ``articulate`` item; returns the function that undoes it."""
+    import mujoco
+
+    obj = str(item["target"]["object"])
+    joint = item["target"].get("handle")
+    lay = sim.layout.objects[obj]
+    if not isinstance(joint, str) or joint not in lay.joints:
+        joint = next(j for j, jl in lay.joints.items() if jl.handle_body_id is not None)
+    lo, hi = (float(v) for v in sim.joint_limits(obj, joint))
+    frac = min(max(float(item.get("fraction", OPEN_FRACTION)), 0.0), 1.0)
+    goal = lo + frac * (hi - lo)
+    saved = sim.get_state()  # [1, S] (mjSTATE_INTEGRATION: time, then qpos)
+    state = saved.copy()
+    state[0, mujoco.mj_stateSize(sim.model, mujoco.mjtState.mjSTATE_TIME) + lay.joints[joint].qpos_adr] = goal
+    sim.set_state(state)
+    return lambda: sim.set_state(saved)
+
+
 def check_feasibility(cfg: SceneConfig, targets: list[dict], *, time_limit: float = PLAN_TIME_S,
                       built=None) -> list[Check]:
     """One ``feasible`` check per stage target: IK + collision-free plan from the home pose (world 0)."""
@@ -129,29 +185,80 @@ def check_feasibility(cfg: SceneConfig, targets: list[dict], *, time_limit: floa
     sim.reset()
     data = sim.world_data(0)
     out = []
+    handle_variant: dict[str, tuple[float, float]] = {}  # object -> palm variant of its handle approach
     for item in targets:
         obj = str(item["target"]["object"])
         desc = f"stage {item['stage']} ({item['kind']} goal at the {obj.replace('_', ' ')})"
-        try:
-            pos, quat, ignore = _goal(sim, item)
-            plan = plan_to_pose(built, data, pos, quat, ignore_objects=ignore, target_desc=desc,
-                                config=PlannerConfig(time_limit=time_limit),
-                                ik_config=IKConfig(restarts=IK_RESTARTS))
-        except PlanningError as exc:
-            out.append(Check(FEASIBLE, obj, False, None, "IK solution and collision-free arm plan from home",
-                             f"{desc}: {exc.reason}: {exc}",
-                             {"stage": item["stage"], "reason": exc.reason, "kind": item["kind"]}))
+        restore = _set_part_goal(sim, item) if item["kind"] == "articulate" else None
+        fixed = item["kind"] == "carry" or any(k in item["target"] for k in ("quat", "yaw", "pitch"))
+        variants = [None] if fixed else list(POSE_FAMILY)
+        if item["kind"] == "articulate":  # the hand keeps the orientation its approach chose while the part moves
+            variants = [handle_variant.get(obj, (0.0, 0.0))]
+        first_exc: Exception | None = None
+        plan = variant = pos = None
+        for variant in variants:
+            it = item if variant in (None, (0.0, 0.0)) else {
+                **item, "target": {**item["target"], "yaw": variant[0], "pitch": variant[1]}}
+            try:
+                pos, quat, ignore = _goal(sim, it)
+                plan = plan_to_pose(built, sim.world_data(0) if restore else data, pos, quat, ignore_objects=ignore,
+                                    target_desc=desc,
+                                    config=PlannerConfig(time_limit=time_limit),
+                                    ik_config=IKConfig(restarts=IK_RESTARTS))
+                break
+            except (PlanningError, DexforgeError) as exc:
+                first_exc = first_exc or exc
+                if not isinstance(exc, PlanningError) or exc.reason not in RETRY_REASONS:
+                    break
+        if restore is not None:
+            restore()
+        if plan is None:
+            if isinstance(first_exc, PlanningError):
+                out.append(Check(FEASIBLE, obj, False, None, "IK solution and collision-free arm plan from home",
+                                 f"{desc}: {first_exc.reason}: {first_exc}" + (
+                                     f" (and with {len(variants) - 1} palm variants, targets.POSE_FAMILY)"
+                                     if len(variants) > 1 else ""),
+                                 {"stage": item["stage"], "reason": first_exc.reason, "kind": item["kind"]}))
+            else:
+                out.append(Check(FEASIBLE, obj, False, None, "IK solution and collision-free arm plan from home",
+                                 f"{desc}: bad target: {first_exc}", {"stage": item["stage"], "reason": "bad_target",
+                                                                      "kind": item["kind"]}))
             continue
-        except DexforgeError as exc:
-            out.append(Check(FEASIBLE, obj, False, None, "IK solution and collision-free arm plan from home",
-                             f"{desc}: bad target: {exc}", {"stage": item["stage"], "reason": "bad_target",
-                                                            "kind": item["kind"]}))
-            continue
+        if item["target"].get("handle") not in (None, False) and item["kind"] != "articulate":
+            handle_variant[obj] = variant or (0.0, 0.0)
+        data_out = {"stage": item["stage"], "reason": None, "kind": item["kind"],
+                    "goal_pos": [round(float(v), 4) for v in pos]}
+        note = ""
+        if variant not in (None, (0.0, 0.0)) and item["kind"] != "articulate":
+            data_out["pose"] = {"yaw": round(float(variant[0]), 4), "pitch": round(float(variant[1]), 4)}
+            note = (f" with the palm turned {math.degrees(variant[0]):.0f} deg about its normal and pitched "
+                    f"{math.degrees(variant[1]):.0f} deg down")
         out.append(Check(FEASIBLE, obj, True, float(plan.planning_time_s), "IK solution and collision-free arm "
                          "plan from home", f"{desc}: {plan.planner} plan of {len(plan.positions)} steps, IK "
-                         f"residual {plan.ik.pos_error * 100:.1f} cm",
-                         {"stage": item["stage"], "reason": None, "kind": item["kind"],
-                          "goal_pos": [round(float(v), 4) for v in pos]}))
+                         f"residual {plan.ik.pos_error * 100:.1f} cm{note}", data_out))
+    return out
+
+
+def pose_variants(checks: Sequence) -> dict[str, dict]:
+    """``{stage name: {"yaw", "pitch"}}`` of the passed ``feasible`` checks that needed a palm variant."""
+    out = {}
+    for c in checks:
+        d = c.get("data", {}) if isinstance(c, dict) else c.data
+        name = c.get("name") if isinstance(c, dict) else c.name
+        passed = c.get("passed") if isinstance(c, dict) else c.passed
+        if name == FEASIBLE and passed and d and d.get("pose"):
+            out[str(d["stage"])] = dict(d["pose"])
+    return out
+
+
+def apply_pose_variants(stages: list, variants: dict[str, dict]) -> list:
+    """Stages with each listed stage's ``target`` extended by its palm variant (``yaw``/``pitch`` keys)."""
+    out = []
+    for st in stages:
+        v = variants.get(st.name)
+        if v and isinstance(st.target, dict):
+            st = st.model_copy(update={"target": {**st.target, **v}})
+        out.append(st)
     return out
 
 
@@ -184,7 +291,11 @@ def _candidates(cfg: SceneConfig, name: str, articulated: bool) -> list[tuple[fl
                 dyaw = math.degrees(b) - math.degrees(math.atan2(rel[1], rel[0]))
             out.append((float(xy[0] - o.pos[0]), float(xy[1] - o.pos[1]), dyaw))
     out.sort(key=lambda c: math.hypot(c[0], c[1]))
-    return out[:MAX_CANDIDATES]
+    out = out[:MAX_CANDIDATES]
+    if articulated:  # a part that opens toward the robot can bring its handle too close to the base
+        for dd in FARTHER_M:
+            out.append((float(rel[0] / dist * dd), float(rel[1] / dist * dd), 0.0))
+    return out
 
 
 def feasibility_directives(cfg: SceneConfig, report: SceneReport, targets: list[dict],

@@ -25,7 +25,7 @@ from dexforge.scene.config import RandomizationConfig, SceneConfig
 from dexforge.tasks.configure import configure_scene, robot_context
 from dexforge.tasks.decompose import decompose
 from dexforge.tasks.errors import TaskGenError
-from dexforge.tasks.feasibility import stage_targets
+from dexforge.tasks.feasibility import apply_pose_variants, pose_variants, stage_targets
 from dexforge.tasks.instruction import InstructionRefused
 from dexforge.tasks.library import library_context
 from dexforge.tasks.proposal import Proposal
@@ -183,7 +183,7 @@ def build_task(client, index: int, opts: GenerateOptions, proposal: Proposal, ta
                                  "description": proposal.description,
                                  "substitutions": list(proposal.substitutions)})
     def targets_of(c: SceneConfig) -> list[dict]:
-        return stage_targets(decompose(client, proposal, c, objects=objects, robot=robot))
+        return stage_targets(decompose(client, proposal, c, objects=objects, robot=robot), articulate=True)
 
     result = refine_scene(client, cfg, task_description=proposal.description,
                           joint_requirements=selection["joint_requirements"],
@@ -195,6 +195,8 @@ def build_task(client, index: int, opts: GenerateOptions, proposal: Proposal, ta
                               + f", {len(r.get('directives', []))} directive(s), {r.get('seconds', 0):.1f} s"))
     atomic_write_json(task_dir / "refine.json", result.to_dict())
     stages = decompose(client, proposal, result.config, objects=objects, robot=robot)
+    if result.rounds:  # palm variants (yaw / pitch) the feasibility check needed on the final scene
+        stages = apply_pose_variants(stages, pose_variants(result.rounds[-1].get("checks", [])))
     final = apply_default(result.config.model_copy(update={"stages": stages}), opts.randomization)
     write_task(task_dir, final)
     out = TaskOutcome(index=index, task_dir=task_dir.name, task_name=proposal.task_name,
@@ -386,8 +388,11 @@ def refine_task_dir(task_dir: str | Path, *, llm: str | None = None, max_refine:
     renders = task_dir / "renders" / f"refine_{stamp}" if render else None
     desc = prop.description if prop else (cfg.instruction or cfg.name)
     result = refine_scene(client, cfg, task_description=desc, joint_requirements=req, renders_dir=renders,
-                          max_rounds=max_refine, stage_targets=(lambda c: stage_targets(c.stages)) if cfg.stages else None)
-    final = result.config.model_copy(update={"stages": cfg.stages})
+                          max_rounds=max_refine, stage_targets=(lambda c: stage_targets(c.stages, articulate=True)) if cfg.stages else None)
+    stages = list(cfg.stages)
+    if result.rounds and stages:
+        stages = apply_pose_variants(stages, pose_variants(result.rounds[-1].get("checks", [])))
+    final = result.config.model_copy(update={"stages": stages})
     write_task(task_dir, final)
     record = {**result.to_dict(), "renders": str(renders.relative_to(task_dir)) if renders else None,
               "joint_requirements": req}

@@ -14,6 +14,11 @@ ATOMIC_ACTIONS = ("approach", "grasp", "release", "move", "lift", "open", "close
 ControlMode = Literal["hand", "arm", "both"]
 
 
+MAX_STEPS = 10
+"""Most atomic steps a proposal may have: storing an object in a drawer takes eight (approach, grasp and pull
+the handle, let go, approach, grasp, carry, release the object); the old limit of five rejected it."""
+
+
 class _M(BaseModel):
     model_config = ConfigDict(extra="ignore")
 
@@ -71,7 +76,7 @@ class Proposal(_M):
     description: str
     """One or two plain sentences of what the robot must accomplish."""
     objects: list[ProposalObject] = Field(min_length=1)
-    steps: list[ProposalStep] = Field(min_length=1, max_length=5)
+    steps: list[ProposalStep] = Field(min_length=1, max_length=MAX_STEPS)
     scene_context: SceneContext = Field(default_factory=SceneContext)
     spatial_considerations: list[str] = Field(default_factory=list)
     success_criteria: list[str] = Field(min_length=1)

@@ -8,7 +8,7 @@ import yaml
 
 from dexforge.tasks.errors import TaskGenError
 from dexforge.tasks.library import format_library
-from dexforge.tasks.proposal import ATOMIC_ACTIONS, Proposal, verify_proposal
+from dexforge.tasks.proposal import ATOMIC_ACTIONS, MAX_STEPS, Proposal, verify_proposal
 
 PROPOSE_TEMPERATURE = 1.2
 """GenDexHand samples proposals at temperature 1.2 for diversity."""
@@ -136,7 +136,7 @@ def propose_from_instruction(client, instruction: str, *, library: list[dict], r
     try:
         ask_yaml(client, "task_propose_instruction",
                  {"instruction": instruction, "object_catalog": format_library(library), "robot": robot_text(robot),
-                  "max_steps": "5", "actions": ", ".join(supported_actions())},
+                  "max_steps": str(MAX_STEPS), "actions": ", ".join(supported_actions())},
                  validate=_validator({o["id"] for o in library}, result, refusal), max_attempts=max_attempts,
                  context={"objects": library, "seed": seed, "instruction": instruction})
     except FMParseError as exc:
