@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
-from dexforge.utils.quat import quat_rotate
+from dexforge.utils.quat import quat_angle, quat_rotate
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,15 @@ class ScoreWeights:
     """Radians: uprightness term exp(-tilt / tilt_scale) for tools marked upright."""
     pen_tol: float = 0.002
     """Metres of penetration (table or objects) above which a candidate scores 0."""
+    clearance_scale: float = 0.0
+    """Metres: with > 0 the score is multiplied by 1 - exp(-clearance / clearance_scale), clearance = the
+    tool's distance to the table. A pose that grazes the table leaves no margin for the tool shifting in
+    the hand on the way there (measured on the air duster: its 41-degree goal put the can's rim 1.5 cm
+    above the table and the carried can hit it). 0: off."""
+    rotation_scale: float = 0.0
+    """Radians: with > 0 the score is multiplied by exp(-rotation / rotation_scale), rotation = the angle
+    between the candidate's orientation and the tool's current one (a stand-in for what a user's scorer
+    also judges: how hard the pose is to reach and hold). 0: off."""
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -48,6 +57,10 @@ def geometric_score(c: dict, weights: dict) -> tuple[float, str]:
     s = float(np.exp(-c["distance"] / w.dist_scale)) * ((1 + max(c["cos_aim"], 0.0)) / 2) ** w.aim_power
     if c["upright_required"]:
         s *= float(np.exp(-c["tilt"] / w.tilt_scale))
+    if w.rotation_scale > 0:
+        s *= float(np.exp(-c.get("rotation", 0.0) / w.rotation_scale))
+    if w.clearance_scale > 0:
+        s *= 1.0 - float(np.exp(-max(c.get("table_clearance", 1.0), 0.0) / w.clearance_scale))
     aim = "aimed at the target" if c["cos_aim"] > 0.9 else "not aimed at the target"
     return s, f"effect point {100 * c['distance']:.1f} cm from the goal, {aim}, tilted {np.degrees(c['tilt']):.0f} deg"
 
@@ -100,8 +113,12 @@ def candidate_geometry(built, data: mujoco.MjData, tool: str, ctx: GoalContext, 
         lowest = min(lowest, float(data.geom_xpos[g][2] - built.model.geom_rbound[g]))
     if lowest < built.table_top_z - 0.05:
         table = max(table, built.table_top_z - lowest)
+    ft = np.zeros(6)
+    clearance = min(float(mujoco.mj_geomDistance(built.model, data, int(g), int(built.table_geom_id), 0.5, ft))
+                    for g in tool_geoms if built.model.geom_contype[g] or built.model.geom_conaffinity[g])
     return {"distance": float(np.linalg.norm(p_eff - ctx.goal)), "cos_aim": cos_aim, "tilt": tilt,
-            "table_penetration": table, "object_penetration": obj_pen, "upright_required": bool(ctx.upright),
+            "table_penetration": table, "object_penetration": obj_pen, "table_clearance": clearance,
+            "rotation": float(quat_angle(np.asarray(quat, float), np.asarray(ctx.start_quat, float))), "upright_required": bool(ctx.upright),
             "effect_point": p_eff.round(4).tolist(), "axis": axis.round(4).tolist()}
 
 

@@ -58,6 +58,16 @@ class GraspConfig:
     the wider box made the other objects slower, not better)."""
     table_rot_bound: float = 1.0
     """``rot_bound`` when ``table`` is set."""
+    max_support_nz: float | None = None
+    """Side-squeeze constraint: the outward surface normal's z component (object frame, z up) at the
+    contact of every pad except the activation finger's is at most this (0 = at or below the height where
+    the surface turns vertical, e.g. a lying tube's axis). Pads with a downward-facing inward normal
+    press the object into its support when the fingers squeeze, and it squirts out on the lift (measured
+    on the lying flashlight). None: no constraint (the paper's formulation)."""
+    max_side_height: float | None = None
+    """Low-grasp constraint: the contact point of every pad except the activation finger's is at most this
+    high (object frame z, m). An upright can whose button is on top, held by pads next to the button,
+    pivots about them and slides out when tilted (measured on the air duster). None: no constraint."""
 
 
 __all__ = ["ALGORITHMS", "GraspConfig"]

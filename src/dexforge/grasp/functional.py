@@ -156,7 +156,8 @@ def synthesize(object_id: str, p_act=None, d_act=None, *, num: int = 1, seed: in
         t0, c0 = time.perf_counter(), time.process_time()
         fallback = None
         for attempt in range(1, cfg.max_attempts + 1):
-            s = sample_initial(h, p_act, d_act, rng, finger=finger, candidates=cfg.ik_candidates)
+            s = sample_initial(h, p_act, d_act, rng, finger=finger, candidates=cfg.ik_candidates,
+                               max_support_nz=cfg.max_support_nz)
             prob = GraspProblem(h, s, p_act, d_act, cfg)
             x = optimize_attempt(prob, cfg)
             feasible = prob.feasible(prob.eval(x))

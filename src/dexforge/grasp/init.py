@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from dexforge.grasp.hand import FINGER_ORDER, IX_JOINTS, NX, HandObject
+from dexforge.grasp.hand import FINGER_ORDER, IX_JOINTS, NX, PROBE_RADIUS, HandObject
 
 _OPEN = {"finger": (0.1, 0.0, 0.1, 0.1), "thumb": (0.6, 0.3, 0.1, 0.1)}
 """Open pre-shape per joint (mcp, rot, pip, dip) / (cmc, axl, mcp, ipl), rad."""
@@ -30,6 +30,8 @@ a finger that misses the object passes it)."""
 BISECT_STEPS = 6
 PEN_WEIGHT = 3.0
 """Weight of summed penetration (m) against summed pad gap (m) when ranking candidates."""
+NZ_WEIGHT = 0.02
+"""Metres of score per unit of summed side-pad normal excess over ``max_support_nz``."""
 
 
 @dataclass(frozen=True)
@@ -134,11 +136,14 @@ def _preshape(h: HandObject, finger: str, rng: np.random.Generator) -> np.ndarra
 
 
 def sample_initial(h: HandObject, p_act: np.ndarray, d_act: np.ndarray, rng: np.random.Generator, *,
-                   finger: str | None = None, candidates: int = 24) -> InitialSample:
+                   finger: str | None = None, candidates: int = 24,
+                   max_support_nz: float | None = None) -> InitialSample:
     """One q0 with ``finger`` (random if None) as the activation finger at p_act, pad along d_act.
 
     ``candidates`` (pre-shape, roll) pairs are solved and closed; the kept one has the least penetration
-    (hand/object and finger/finger), then the smallest summed pad-to-surface distance of the other fingers.
+    (hand/object and finger/finger), then the smallest summed pad-to-surface distance of the other fingers;
+    with ``max_support_nz`` (``GraspConfig``) also the least summed excess of the other pads' outward
+    surface-normal z over it (``NZ_WEIGHT`` m per unit).
     """
     finger = finger or FINGER_ORDER[int(rng.integers(4))]
     k = FINGER_ORDER.index(finger)
@@ -161,8 +166,16 @@ def sample_initial(h: HandObject, p_act: np.ndarray, d_act: np.ndarray, rng: np.
         h.set_qpos(h.qpos(pos, quat, x), jacobians=False)
         val, _ = h.penetration(None)
         pen = float(np.sum(np.clip(-val, 0, None)))
-        gap = sum(abs(h.nearest(int(h.probe_geom[j]))[0] - h.pad_radius[j]) for j in range(4) if j != k)
-        score = PEN_WEIGHT * pen + gap
+        gap, nz_ex = 0.0, 0.0
+        for j in range(4):
+            if j == k:
+                continue
+            dist, pt, _ = h.nearest(int(h.probe_geom[j]))
+            gap += abs(dist - h.pad_radius[j])
+            if max_support_nz is not None:
+                c = h.data.geom_xpos[h.probe_geom[j]]
+                nz_ex += max(h._normal_at(c, pt, dist - PROBE_RADIUS)[2] - max_support_nz, 0.0)
+        score = PEN_WEIGHT * pen + gap + NZ_WEIGHT * nz_ex
         if best is None or score < best[0]:
             best = (score, pos, quat, x.copy())
     _, pos, quat, x = best

@@ -31,7 +31,7 @@ class GraspProblem:
         h, cfg = self.h, self.cfg
         h.set_qpos(h.qpos(self.s.ref_pos, self.s.ref_quat, x))
         Jr = so3_right_jacobian(x[IX_ROT])
-        c = h.contacts(Jr, hessian=metric)
+        c = h.contacts(Jr, hessian=metric or cfg.max_support_nz is not None)
         pen, pen_grad = h.penetration(Jr)
         if metric:
             # metric: inward normals = -outward; W [6, 16]
@@ -43,12 +43,15 @@ class GraspProblem:
             lval, grad_l = -np.inf, np.zeros(NX)
         k = self.k_act
         e = c.point[k] - self.p_act
+        side = np.array([j for j in range(4) if j != k])
         val = {
             "l": lval, "grad_l": grad_l,
             "contact": c.dist.copy(), "grad_contact": np.einsum("ki,kix->kx", c.normal, c.jac_centre),
             "pen": pen, "grad_pen": pen_grad,
             "act_dist": float(np.linalg.norm(e)), "act_sq": float(e @ e), "grad_act_sq": 2 * e @ c.jac_point[k],
             "act_cos": float(c.pad_dir[k] @ self.d_act), "grad_act_cos": self.d_act @ c.jac_pad_dir[k],
+            "nz": c.normal[side, 2].copy(), "grad_nz": c.jac_normal[side, 2, :].copy(),
+            "side_z": c.point[side, 2].copy(), "grad_side_z": c.jac_point[side, 2, :].copy(),
             "contacts": c,
         }
         self._key, self._val = key, val
@@ -78,7 +81,22 @@ class GraspProblem:
         cfg = self.cfg
         return bool(v["l"] >= cfg.l_min and np.all(np.abs(v["contact"]) <= cfg.contact_tol)
                     and np.all(v["pen"] >= -cfg.penetration_margin - 1e-4) and v["act_dist"] <= cfg.delta_dist
-                    and v["act_cos"] >= self.cos_angle - 1e-6)
+                    and v["act_cos"] >= self.cos_angle - 1e-6 and _nz_excess(v, cfg) <= 1e-6
+                    and _height_excess(v, cfg) <= 1e-5)
+
+
+def _height_excess(v: dict, cfg: GraspConfig) -> float:
+    """How far (m) the side pads' contacts lie above ``max_side_height`` (0 when met or unset)."""
+    if cfg.max_side_height is None:
+        return 0.0
+    return float(max(np.max(v["side_z"] - cfg.max_side_height), 0.0))
+
+
+def _nz_excess(v: dict, cfg: GraspConfig) -> float:
+    """How far the side pads' outward normals point up beyond ``max_support_nz`` (0 when met or unset)."""
+    if cfg.max_support_nz is None:
+        return 0.0
+    return float(max(np.max(v["nz"] - cfg.max_support_nz), 0.0))
 
 
 def _bounds(h: HandObject, s: InitialSample, cfg: GraspConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -97,6 +115,14 @@ def _settle_residual(prob: GraspProblem, x: np.ndarray, cfg: GraspConfig, cos_ha
     r = np.concatenate([v["contact"], pen_res, c.point[k] - prob.p_act, [ALIGN_SCALE * min(al, 0.0)]])
     J = np.vstack([v["grad_contact"], v["grad_pen"] * (pen_res < 0)[:, None], c.jac_point[k],
                    ALIGN_SCALE * (al < 0) * v["grad_act_cos"][None]])
+    if cfg.max_support_nz is not None:  # side pads down to (a little below) the allowed normal
+        ex = v["nz"] - (cfg.max_support_nz - 0.05)
+        r = np.concatenate([r, ALIGN_SCALE * np.maximum(ex, 0.0)])
+        J = np.vstack([J, ALIGN_SCALE * (ex > 0)[:, None] * v["grad_nz"]])
+    if cfg.max_side_height is not None:  # side contacts down to (a little below) the allowed height
+        ez = v["side_z"] - (cfg.max_side_height - 0.003)
+        r = np.concatenate([r, np.maximum(ez, 0.0)])
+        J = np.vstack([J, (ez > 0)[:, None] * v["grad_side_z"]])
     return v, r, J
 
 
@@ -138,13 +164,15 @@ SETTLE_DAMPING = 1e-4
 
 def _geometric_ok(v: dict, prob: GraspProblem, cfg: GraspConfig) -> bool:
     return bool(np.all(np.abs(v["contact"]) <= cfg.contact_tol) and np.all(v["pen"] >= -cfg.penetration_margin)
-                and v["act_dist"] <= cfg.delta_dist and v["act_cos"] >= prob.cos_angle)
+                and v["act_dist"] <= cfg.delta_dist and v["act_cos"] >= prob.cos_angle and _nz_excess(v, cfg) == 0
+                and _height_excess(v, cfg) == 0)
 
 
 def _violation(v: dict, prob: GraspProblem, cfg: GraspConfig) -> float:
     """Largest geometric constraint violation (m; alignment as ALIGN_SCALE * cos gap)."""
     return float(max(np.abs(v["contact"]).max(), -v["pen"].min() - cfg.penetration_margin,
-                     v["act_dist"] - cfg.delta_dist, ALIGN_SCALE * (prob.cos_angle - v["act_cos"]), 0.0))
+                     v["act_dist"] - cfg.delta_dist, ALIGN_SCALE * (prob.cos_angle - v["act_cos"]),
+                     ALIGN_SCALE * _nz_excess(v, cfg), _height_excess(v, cfg), 0.0))
 
 
 def optimize_attempt(prob: GraspProblem, cfg: GraspConfig) -> np.ndarray:
@@ -197,7 +225,9 @@ def optimize_attempt(prob: GraspProblem, cfg: GraspConfig) -> np.ndarray:
             grad[:] = C_SCALE * v["grad_contact"] * S
 
     n_pen = h.hand_geoms.size
-    n_extra = 8 if two_sided else 0
+    n_side = 3 if cfg.max_support_nz is not None else 0
+    n_low = 3 if cfg.max_side_height is not None else 0
+    n_extra = (8 if two_sided else 0) + n_side + n_low
     act_r = 0.8 * cfg.delta_dist
 
     def ineq(result, z, grad):
@@ -207,14 +237,23 @@ def optimize_attempt(prob: GraspProblem, cfg: GraspConfig) -> np.ndarray:
         result[2] = C_SCALE * ALIGN_SCALE * (prob.cos_angle - v["act_cos"])
         result[3:3 + n_pen] = C_SCALE * (-v["pen"] - cfg.penetration_margin)
         if two_sided:
-            result[3 + n_pen:] = C_SCALE * np.concatenate([v["contact"] - tol, -v["contact"] - tol])
+            result[3 + n_pen:3 + n_pen + 8] = C_SCALE * np.concatenate([v["contact"] - tol, -v["contact"] - tol])
+        end = result.size - n_low
+        if n_side:
+            result[end - n_side:end] = C_SCALE * ALIGN_SCALE * (v["nz"] - cfg.max_support_nz)
+        if n_low:
+            result[end:] = C_SCALE * (v["side_z"] - cfg.max_side_height)
         if grad.size:
             grad[0] = -L_SCALE * v["grad_l"] * S
             grad[1] = C_SCALE * v["grad_act_sq"] / (2 * act_r) * S
             grad[2] = -C_SCALE * ALIGN_SCALE * v["grad_act_cos"] * S
             grad[3:3 + n_pen] = -C_SCALE * v["grad_pen"] * S
             if two_sided:
-                grad[3 + n_pen:] = C_SCALE * np.vstack([v["grad_contact"], -v["grad_contact"]]) * S
+                grad[3 + n_pen:3 + n_pen + 8] = C_SCALE * np.vstack([v["grad_contact"], -v["grad_contact"]]) * S
+            if n_side:
+                grad[end - n_side:end] = C_SCALE * ALIGN_SCALE * v["grad_nz"] * S
+            if n_low:
+                grad[end:] = C_SCALE * v["grad_side_z"] * S
 
     opt.set_max_objective(objective)
     if not two_sided:

@@ -65,6 +65,12 @@ class CodexConfig:
     video: bool = True
 
 
+def gma_config(task: CodexTask) -> GMAConfig:
+    """The primitive's settings for ``task``: the defaults with the task's overrides
+    (``CodexTask.primitive``)."""
+    return GMAConfig(**dict(task.primitive))
+
+
 def _quat_yaw(yaw: np.ndarray) -> np.ndarray:
     return np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], -1)
 
@@ -95,9 +101,9 @@ def _load(path: Path):
 
 def prepare(client, instruction: str, out: Path, cfg: CodexConfig, renderer_factory, log=print) -> Setup:
     """Task match, grounding, goal search and grasp synthesis (each cached in ``out``)."""
-    from dexforge.goals.cem import search
+    from dexforge.goals.cem import CEMConfig, search
     from dexforge.goals.grounding import ground
-    from dexforge.goals.scoring import GoalContext
+    from dexforge.goals.scoring import GoalContext, ScoreWeights
     from dexforge.render.offscreen import save_png
     from dexforge.scene.builder import build_scene
     from dexforge.scene.io import parse_scene_dict
@@ -127,29 +133,37 @@ def prepare(client, instruction: str, out: Path, cfg: CodexConfig, renderer_fact
         axis_obj = rot.T @ data.site_xmat[obj.site_ids["functional_axis"]].reshape(3, 3)[:, 2]
         p_eff = np.asarray(g["p_eff_obj"])
         goal = _load(out / "goal.json")
-        if goal is None or goal.get("method") != cfg.goal:
+        weights = dict(task.goal_weights)
+        if goal is None or goal.get("method") != cfg.goal or goal.get("weights", {}) != weights:
             ctx = GoalContext(p_eff, axis_obj, aim + task.standoff * normal, aim, obj.info.upright,
                               data.xpos[obj.body_id].copy(), data.xquat[obj.body_id].copy())
             res = search(client, instruction, obj.info.id.split("/")[-1].replace("_", " "), built, r, TOOL_NAME,
-                         ctx, cfg.goal, seed=cfg.seed)
+                         ctx, cfg.goal, CEMConfig(weights=ScoreWeights(**weights)), seed=cfg.seed)
             for i, sheet in enumerate(res.images):
                 save_png(out / f"cem_round{i + 1}.png", sheet)
             goal = res.as_dict()
+            if weights:
+                goal["weights"] = weights
             atomic_write_json(out / "goal.json", goal)
         log(f"[codex] goal ({cfg.goal}): score {goal['score']:.3f}, effect point "
             f"{100 * goal['geometry']['distance']:.1f} cm from the goal location")
     finally:
         r.close()
     grasps = _load(out / "grasps.json")
-    if (grasps is None or len(grasps) < cfg.candidates * cfg.pool
-            or any(x.get("table", False) != cfg.grasp_table for x in grasps)):
+    pool = task.pool or cfg.pool
+    overrides = dict(task.grasp)
+    max_pen = cfg.max_table_pen if task.max_table_pen is None else task.max_table_pen
+    gcfg = {"table": cfg.grasp_table, **overrides}
+    if (grasps is None or len(grasps) < cfg.candidates * pool
+            or any(x.get("table", False) != cfg.grasp_table for x in grasps)
+            or any(x.get("overrides", {}) != overrides for x in grasps)):
         from dexforge.grasp import GraspConfig
         from dexforge.grasp.functional import synthesize
         from dexforge.recipes.codex_primitive import grasp_clearance
 
         t0 = time.perf_counter()
         gs = synthesize(task.tool, np.asarray(g["p_act_obj"]), np.asarray(g["d_act_obj"]),
-                        num=cfg.candidates * cfg.pool, seed=cfg.seed, config=GraspConfig(table=cfg.grasp_table))
+                        num=cfg.candidates * pool, seed=cfg.seed, config=GraspConfig(**gcfg))
         grasps = []
         for x in gs:
             q = np.asarray(x.q)
@@ -157,8 +171,9 @@ def prepare(client, instruction: str, out: Path, cfg: CodexConfig, renderer_fact
             grasps.append({"finger": x.finger, "feasible": bool(x.feasible), "metric": float(x.metric),
                            "activation_distance": float(x.activation_distance), "seconds": float(x.seconds),
                            "ik_error": round(err, 4), "table_penetration": round(pen, 4),
-                           "in_scene": bool(x.feasible and err <= cfg.max_ik_error and pen <= cfg.max_table_pen),
-                           "table": cfg.grasp_table, "q": q.tolist()})
+                           "in_scene": bool(x.feasible and err <= cfg.max_ik_error and pen <= max_pen),
+                           "table": cfg.grasp_table, **({"overrides": overrides} if overrides else {}),
+                           "q": q.tolist()})
         atomic_write_json(out / "grasps.json", grasps)
         log(f"[codex] {len(gs)} grasp candidates in {time.perf_counter() - t0:.1f} s "
             f"({sum(x['feasible'] for x in grasps)} feasible, {sum(x['in_scene'] for x in grasps)} reachable "
@@ -168,7 +183,7 @@ def prepare(client, instruction: str, out: Path, cfg: CodexConfig, renderer_fact
 
         t0 = time.perf_counter()
         screen_candidates(built, TOOL_NAME, grasps,
-                          lambda q, f: _episode(goal, g, p_eff, axis_obj, q, f), GMAConfig())
+                          lambda q, f: _episode(goal, g, p_eff, axis_obj, q, f), gma_config(task))
         atomic_write_json(out / "grasps.json", grasps)
         log(f"[codex] screened {sum('screen' in x for x in grasps)} candidates at the nominal pose in "
             f"{time.perf_counter() - t0:.1f} s: scores {[x['screen']['score'] for x in grasps if 'screen' in x]}")
@@ -226,7 +241,7 @@ def run_codex(instruction: str, out_dir, *, llm: str | None = None, cfg: CodexCo
     tpos, tquat = placements(setup.task, cfg, np.random.default_rng(cfg.seed + 1), n_trials)
     tpos, tquat = np.tile(tpos, (k, 1)), np.tile(tquat, (k, 1))
     sim = BatchSim.from_scene(setup.built, len(cand), seed=cfg.seed)
-    prim = GraspMoveActuate(sim, TOOL_NAME, GMAConfig())
+    prim = GraspMoveActuate(sim, TOOL_NAME, gma_config(setup.task))
     renderer = SceneRenderer(sim.model, settings)
     ep = episode_for(setup, cand)
 
@@ -302,7 +317,7 @@ def _train(setup: Setup, cfg: CodexConfig, out: Path, log):
 
     n = cfg.rl_num_envs
     sim = BatchSim.from_scene(setup.built, n, seed=cfg.seed + 7)
-    prim = GraspMoveActuate(sim, TOOL_NAME, GMAConfig())
+    prim = GraspMoveActuate(sim, TOOL_NAME, gma_config(setup.task))
     k = len(setup.grasps)
 
     def draw(rng, m):
@@ -348,4 +363,4 @@ def _report(out: Path, m: dict) -> None:
                  {k: m[k] for k in ("stable", "moved", "actuated", "holistic", "episodes", "policy")})
 
 
-__all__ = ["CodexConfig", "Setup", "episode_for", "placements", "prepare", "run_codex"]
+__all__ = ["CodexConfig", "Setup", "gma_config", "episode_for", "placements", "prepare", "run_codex"]

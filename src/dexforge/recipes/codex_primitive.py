@@ -65,7 +65,17 @@ class GMAConfig:
     lift_height: float = 0.15
     lift_steps: int = 25
     move_steps: int = 60
+    move_waypoints: int = 0
+    """With > 0 the move follows the palm's straight line and slerp from the lifted pose to the goal
+    through this many IK waypoints, each solved from the previous solution (the arm joints are interpolated
+    between consecutive waypoints); 0: one joint-space chord to the goal's IK solution. The chord swung the
+    air duster's can into the table on the way to its 41-degree goal (measured: tool base 1.1 cm above the
+    table mid-move, then pushed out of the hand)."""
     actuate_steps: int = 20
+    actuate_squeeze: float = 0.0
+    """Extra closing (rad) of the non-activation fingers' flexion joints while actuating, on top of
+    ``squeeze``: holds the tool against the press (a tighter grip from the start pushed the air duster
+    out of the hand while closing)."""
     actuate_close: float = 0.6
     """Extra closing (rad) of the activation finger's flexion joints to actuate (without ``d_act_obj``)."""
     press_depth: float = 0.035
@@ -73,6 +83,10 @@ class GMAConfig:
     (damped least squares on the finger's 4 joints, from the fingertip Jacobian). Measured on the screened
     candidates (15 worlds each): 0.025 m left the salt grinder's twist at 0.81-0.85 of its threshold (0/5),
     0.035 m: 4/5 actuated, glue gun 3/5 either way; 0.045 m: glue gun 2/5."""
+    press_iterations: int = 1
+    """Damped least-squares iterations of the press target (1: one linear step from the current finger
+    pose). One step mispredicts a long reach: on the air duster the finger reached its targets with the
+    fingertip at the button's surface, 3.5 cm short of the commanded depth (activation 0.77 of threshold)."""
     max_lead: float = 0.08
     """rad: arm targets stay within this of the measured joints (anti-windup of the palm tracking)."""
     grasp_residual: float = 0.5
@@ -249,6 +263,26 @@ class GraspMoveActuate:
             out[i] = _solve_or_stay(sim.model, lay, q0, palm_pos[i], palm_quat[i])[lay.qpos_adr[self.arm]]
         return out
 
+    def _ik_path(self, p0, q0, p1, q1, k: int) -> np.ndarray:
+        """Arm joints [k + 1, N, A] along the palm's straight line and slerp from (p0, q0) to (p1, q1)
+        (each [N, 3] / [N, 4]): entry 0 the measured joints, each waypoint solved from the previous one."""
+        from dexforge.utils.quat import quat_slerp
+
+        sim = self.sim
+        lay = sim.layout
+        state = sim.get_state()
+        qfull = state[:, self._q_off : self._q_off + sim.model.nq].copy()  # [N, nq]
+        adr = lay.qpos_adr[self.arm]
+        out = [qfull[:, adr].copy()]
+        for j in range(1, k + 1):
+            u = j / k
+            pos = p0 + (p1 - p0) * u
+            quat = quat_slerp(q0, q1, np.full(sim.num_envs, u))
+            for i in range(sim.num_envs):
+                qfull[i] = _solve_or_stay(sim.model, lay, qfull[i], pos[i], quat[i])
+            out.append(qfull[:, adr].copy())
+        return np.stack(out)
+
     def _teleport(self, palm_pos, palm_quat, hand_targets) -> None:
         sim = self.sim
         lay = sim.layout
@@ -270,7 +304,8 @@ class GraspMoveActuate:
 
     def _press_delta(self, ep: Episode, tool_pos: np.ndarray, tool_quat: np.ndarray) -> np.ndarray:
         """Joint-target offsets [N, 16] moving each activation fingertip onto the activation point (when
-        ``p_act_obj`` is given) and ``press_depth`` beyond it along d_act (one damped least-squares step)."""
+        ``p_act_obj`` is given) and ``press_depth`` beyond it along d_act (``press_iterations`` damped
+        least-squares steps on the finger's kinematics, 1 = one linear step)."""
         sim = self.sim
         m = sim.model
         lay = sim.layout
@@ -289,13 +324,24 @@ class GraspMoveActuate:
         for i in range(sim.num_envs):
             f = int(ep.finger[i])
             cols = self.finger_cols[f]
-            mujoco.mj_setState(m, self._scratch, state[i], sig)
-            mujoco.mj_kinematics(m, self._scratch)
-            mujoco.mj_comPos(m, self._scratch)
-            mujoco.mj_jacSite(m, self._scratch, jp, None, int(lay.fingertip_site_ids[f]))
-            jac = jp[:, lay.dof_adr[self.hand[cols]]]  # [3, 4]
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(3), goal[i])
-            out[i, cols] = np.clip(dq, -0.8, 0.8)
+            sd = self._scratch
+            mujoco.mj_setState(m, sd, state[i], sig)
+            qadr = lay.qpos_adr[self.hand[cols]]
+            q0 = sd.qpos[qadr].copy()
+            site = int(lay.fingertip_site_ids[f])
+            dq = np.zeros(len(cols))
+            target = None
+            for _ in range(max(1, self.cfg.press_iterations)):
+                sd.qpos[qadr] = q0 + dq
+                mujoco.mj_kinematics(m, sd)
+                mujoco.mj_comPos(m, sd)
+                if target is None:
+                    target = sd.site_xpos[site] + goal[i]
+                mujoco.mj_jacSite(m, sd, jp, None, site)
+                jac = jp[:, lay.dof_adr[self.hand[cols]]]  # [3, 4]
+                err = target - sd.site_xpos[site]
+                dq = np.clip(dq + jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(3), err), -0.8, 0.8)
+            out[i, cols] = dq
         return out
 
     def place_tool(self, pos: np.ndarray, quat: np.ndarray) -> None:
@@ -390,12 +436,19 @@ class GraspMoveActuate:
         # joint-space move to the IK solution of the palm goal (large tool rotations made resolved-rate
         # tracking diverge near the arm's limits), then palm-space correction at the goal
         q_start = sim.robot_qpos[:, self.arm].copy()  # [N, A]
-        q_goal = self._ik(goal_pp, goal_pq)
         ramp = int(0.75 * c.move_steps)
+        if c.move_waypoints > 0:
+            wps = self._ik_path(pp2, pq2, goal_pp, goal_pq, c.move_waypoints)  # [K + 1, N, A], wps[0] = now
+            u = np.linspace(0.0, c.move_waypoints, ramp + 1)[1:]
+            lo = np.minimum(np.floor(u).astype(int), c.move_waypoints - 1)
+            path = [wps[i] + (wps[i + 1] - wps[i]) * (x - i) for i, x in zip(lo, u, strict=True)]
+        else:
+            q_goal = self._ik(goal_pp, goal_pq)
+            path = [q_start + (q_goal - q_start) * (s + 1) / ramp for s in range(ramp)]
         for s in range(c.move_steps):
             if s < ramp:
                 t = sim.robot_qpos_target.copy()
-                t[:, self.arm] = q_start + (q_goal - q_start) * (s + 1) / ramp
+                t[:, self.arm] = path[s]
                 t[:, self.hand] = squeeze_j
                 sim.set_joint_targets(t)
                 sim.step()
@@ -418,6 +471,13 @@ class GraspMoveActuate:
         adr, thr, rest = sim.layout.objects[self.tool].activation
         if ep.d_act_obj is not None:
             actuate_j = squeeze_j + self._press_delta(ep, tp3, tq3)
+        if c.actuate_squeeze:
+            for f, k in FINGER_GROUP.items():
+                rows = ep.finger == k
+                for g, idx in self.flex.items():
+                    if g != f:
+                        actuate_j[np.ix_(rows, idx)] += c.actuate_squeeze
+            actuate_j = np.clip(actuate_j, rng[:, 0], rng[:, 1])
         for s in range(c.actuate_steps):
             u = min(1.0, (s + 1) / (0.5 * c.actuate_steps))
             self._track(goal_pp, goal_pq, squeeze_j + (actuate_j - squeeze_j) * u)

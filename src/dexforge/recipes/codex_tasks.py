@@ -47,6 +47,16 @@ class CodexTask:
     target_yaw: float = 0.0
     standoff: float = 0.12
     """Distance (m) from the target site, along its normal, at which the effect point should be."""
+    primitive: tuple[tuple[str, float], ...] = ()
+    """``GMAConfig`` fields this task's primitive overrides (``codex.gma_config``), as (name, value) pairs."""
+    pool: int | None = None
+    """Grasps synthesized per kept candidate (``CodexConfig.pool`` when None)."""
+    goal_weights: tuple[tuple[str, float], ...] = ()
+    """``goals.scoring.ScoreWeights`` fields this task's offline goal scorer overrides."""
+    max_table_pen: float | None = None
+    """``CodexConfig.max_table_pen`` for this task (None: the config's)."""
+    grasp: tuple[tuple[str, float], ...] = ()
+    """``grasp.GraspConfig`` fields this task's synthesis overrides (e.g. ``max_side_height``)."""
 
     @property
     def slug(self) -> str:
@@ -62,7 +72,9 @@ TASKS: dict[str, CodexTask] = {t.name: t for t in (
     CodexTask("spray_plant", "spray the plant", "functional/spray_bottle", "codex/potted_plant",
               ("plant", "flower", "leaves", "leaf", "fern"), target_pos=(0.33, -0.15), standoff=0.12),
     CodexTask("clean_keyboard", "clean the keyboard with the air duster", "functional/air_duster",
-              "codex/keyboard", ("keyboard", "keys"), target_pos=(0.22, -0.25), standoff=0.1),
+              "codex/keyboard", ("keyboard", "keys"), target_pos=(0.22, -0.25), standoff=0.1,
+              pool=8, goal_weights=(("rotation_scale", 1.0), ("clearance_scale", 0.03)),
+              grasp=(("max_side_height", 0.15),), primitive=(("press_iterations", 5),)),
     CodexTask("glue_blocks", "glue the wood blocks together", "functional/hot_glue_gun", "codex/wood_blocks",
               ("block", "blocks", "wood", "wooden", "cubes"), target_pos=(0.22, -0.22), standoff=0.06),
     CodexTask("grind_salt", "add salt to the beans", "functional/salt_grinder", "codex/bean_plate",
