@@ -609,6 +609,20 @@ the palm (6.5 vs 5.3 cm out, leaning 13-15 deg, thumb 17 N vs fingers 6 N) and t
 frozen hand at the lift (bottle chain 16/32); at 0.65 27/32 (0.5: 19/32)."""
 
 
+def thumb_dir(sim) -> np.ndarray:
+    """Unit thumb-tip direction [3] in the palm frame at the scene's initial posture, projected onto the palm
+    plane (the side of the palm the thumb is on)."""
+    d = mujoco.MjData(sim.model)
+    lay = sim.layout
+    d.qpos[:] = sim.model.qpos0
+    d.qpos[lay.qpos_adr] = lay.init_qpos[lay.qpos_adr]
+    mujoco.mj_kinematics(sim.model, d)
+    rot = d.site_xmat[lay.palm_site_id].reshape(3, 3)
+    v = (d.site_xpos[lay.fingertip_site_ids[0]] - d.site_xpos[lay.palm_site_id]) @ rot
+    v[2] = 0.0
+    return v / max(np.linalg.norm(v), 1e-9)
+
+
 def finger_frame(sim) -> tuple[np.ndarray, float]:
     """Unit finger direction [3] in the palm frame (mean non-thumb fingertip at the scene's initial posture,
     projected onto the palm plane) and the mean fingertip distance from the palm site (m)."""
@@ -697,6 +711,13 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
                     break
         rot = pose_variant(rot, float(target.get("yaw", 0.0)), float(target.get("pitch", 0.0)))
     else:
+        if "quat" not in target and abs(rot[2, 2]) < 0.3 and abs((rot @ fdir)[2]) > 0.5:
+            # side grasp whose fingers would point up or down (LEAP: fingers along the palm x axis): turn them
+            # horizontal, around the standing object, with the thumb up (thumb down hit the table)
+            thumb = thumb_dir(sim)
+            turns = [rot @ np.array([[np.cos(y), -np.sin(y), 0.0], [np.sin(y), np.cos(y), 0.0], [0.0, 0.0, 1.0]])
+                     for y in (np.pi / 2, -np.pi / 2)]
+            rot = max(turns, key=lambda r: float((r @ thumb)[2]))
         size = 0.03
         if obj is not None and obj.geom_ids.size:
             from dexforge.control.targets import geoms_aabb
