@@ -152,7 +152,6 @@ def prepare(client, instruction: str, out: Path, cfg: CodexConfig, renderer_fact
     grasps = _load(out / "grasps.json")
     pool = task.pool or cfg.pool
     overrides = dict(task.grasp)
-    max_pen = cfg.max_table_pen if task.max_table_pen is None else task.max_table_pen
     gcfg = {"table": cfg.grasp_table, **overrides}
     if (grasps is None or len(grasps) < cfg.candidates * pool
             or any(x.get("table", False) != cfg.grasp_table for x in grasps)
@@ -171,7 +170,7 @@ def prepare(client, instruction: str, out: Path, cfg: CodexConfig, renderer_fact
             grasps.append({"finger": x.finger, "feasible": bool(x.feasible), "metric": float(x.metric),
                            "activation_distance": float(x.activation_distance), "seconds": float(x.seconds),
                            "ik_error": round(err, 4), "table_penetration": round(pen, 4),
-                           "in_scene": bool(x.feasible and err <= cfg.max_ik_error and pen <= max_pen),
+                           "in_scene": bool(x.feasible and err <= cfg.max_ik_error and pen <= cfg.max_table_pen),
                            "table": cfg.grasp_table, **({"overrides": overrides} if overrides else {}),
                            "q": q.tolist()})
         atomic_write_json(out / "grasps.json", grasps)

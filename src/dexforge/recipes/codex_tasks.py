@@ -53,8 +53,6 @@ class CodexTask:
     """Grasps synthesized per kept candidate (``CodexConfig.pool`` when None)."""
     goal_weights: tuple[tuple[str, float], ...] = ()
     """``goals.scoring.ScoreWeights`` fields this task's offline goal scorer overrides."""
-    max_table_pen: float | None = None
-    """``CodexConfig.max_table_pen`` for this task (None: the config's)."""
     grasp: tuple[tuple[str, float], ...] = ()
     """``grasp.GraspConfig`` fields this task's synthesis overrides (e.g. ``max_side_height``)."""
 
