@@ -274,3 +274,23 @@ def test_a_drawer_handle_may_be_hooked_without_the_thumb(joint, span, hook):
 
     out = ns["evaluate"](Env())
     assert out["success"].tolist() == [True, hook]
+
+
+@pytest.mark.parametrize("robot", ["franka_leap", "ur10e_shadow"])
+def test_side_grasp_of_a_standing_bottle_wraps_horizontal_fingers_thumb_up(robot):
+    """The side approach frame has the palm x axis up: LEAP's fingers (along palm x) pointed up the bottle and
+    its thumb hit the table (``ik_failed`` for "pour the water bottle into the cup"); they are turned horizontal
+    with the thumb up. Shadow's fingers (along palm y) are horizontal already."""
+    from dexforge.control.primitives import finger_frame, grasp_pose, thumb_dir
+    from dexforge.utils.quat import quat_to_mat
+
+    cfg = parse_scene_dict({"name": "b", "robot": {"name": robot}, "objects": [
+        {"name": "water_bottle", "asset": "everyday/water_bottle", "pos": [0.05, -0.1, 0.0]}]})
+    sim = _sim(cfg)
+    fdir, _ = finger_frame(sim)
+    _, quat = grasp_pose(sim, 0, {"object": "water_bottle", "anchor": "center", "approach": "side"})
+    rot = quat_to_mat(quat)
+    assert abs(rot[2, 2]) < 0.05  # palm normal horizontal
+    assert abs((rot @ fdir)[2]) < 0.3  # fingers around the bottle, not along it
+    if robot == "franka_leap":
+        assert (rot @ thumb_dir(sim))[2] > 0.5
