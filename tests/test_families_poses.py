@@ -294,3 +294,19 @@ def test_side_grasp_of_a_standing_bottle_wraps_horizontal_fingers_thumb_up(robot
     assert abs((rot @ fdir)[2]) < 0.3  # fingers around the bottle, not along it
     if robot == "franka_leap":
         assert (rot @ thumb_dir(sim))[2] > 0.5
+
+
+def test_letting_go_of_a_handle_lasts_until_the_hand_is_open():
+    """A released handle must stay untouched for HANDLE_OPEN_STEPS (the prior opens the hand over 25 steps); a
+    released object still needs only REST_STEPS of rest."""
+    from dexforge.actions import load_actions
+    from dexforge.actions.codegen import render_success
+    from dexforge.actions.release import HANDLE_OPEN_STEPS, REST_STEPS
+    from dexforge.rewards.stage_info import StageFacts
+
+    load_actions()
+    handle = render_success(StageFacts(action="release", object="drawer", joint="drawer_slide", joint_range=[0.0, 0.28]))
+    held = render_success(StageFacts(action="release", object="apple", dest="bowl", dest_size=[0.15, 0.15, 0.06]))
+    assert f"env.streak('released', free & rest) >= {HANDLE_OPEN_STEPS}" in handle
+    assert f"env.streak('released', free & rest) >= {REST_STEPS}" in held
+    assert HANDLE_OPEN_STEPS > 25 > REST_STEPS

@@ -13,6 +13,10 @@ REST_SPEED = 0.05
 """Object speed (m/s) under which a released object counts as resting."""
 REST_STEPS = 3
 """Consecutive control steps a released object must rest (not the top of a bounce)."""
+HANDLE_OPEN_STEPS = 30
+"""Control steps a let-go handle must stay untouched: the prior opens the hand over 25 steps, and a stage that
+succeeded after 3 left the hand half closed (up to 0.53 rad from open on ``ur10e_shadow``), so the next
+approach's final line stalled 4 cm above the rubik cube (store: approach 0/64)."""
 RIM_CLEARANCE = 0.02
 """Metres above the destination's top under which a released object's origin counts as in/on it."""
 IN_DEST = 0.06
@@ -51,7 +55,8 @@ class Release(Action):
                     f"    dxy = torch.linalg.norm(env.object_pos({o})[:, :2] - dest[:, :2], dim=-1)\n"
                     f"    rest = rest & (dxy < {max(f.distance, IN_DEST)})"
                     f" & (env.object_pos({o})[:, 2] - dest[:, 2] < {dest_top(f) + RIM_CLEARANCE:.4f})\n")
-        out += f"    ok = env.streak('released', free & rest) >= {REST_STEPS}\n"
+        hold = HANDLE_OPEN_STEPS if (f.dest is None and f.joint is not None) else REST_STEPS
+        out += f"    ok = env.streak('released', free & rest) >= {hold}\n"
         # fell below the destination's base / off the table (it drops from where the hand held it)
         if f.dest is not None:
             out += f"    bad = bad | (env.object_pos({o})[:, 2] < env.object_pos({f.dest!r})[:, 2] - 0.05)\n"
