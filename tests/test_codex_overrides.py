@@ -98,8 +98,10 @@ def test_side_squeeze_values_are_the_side_pads_outward_normals():
     from dexforge.grasp.hand import hand_object
     from dexforge.grasp.init import sample_initial
 
-    h = hand_object("functional/flashlight", True)
-    p, d = np.array([-0.03, 0.0, 0.041]), np.array([0.0, 0.0, -1.0])
+    # a ball on the table (the side-squeeze constraint was measured on the flashlight when it lay on its side;
+    # it stands now): the outward normal's z varies over the surface, so its gradient is not zero
+    h = hand_object("everyday/tennis_ball", True)
+    p, d = np.array([0.0, 0.0, 0.067]), np.array([0.0, 0.0, -1.0])
     s = sample_initial(h, p, d, np.random.default_rng(0), finger="index", candidates=4, max_support_nz=0.2)
     prob = GraspProblem(h, s, p, d, GraspConfig(table=True, max_support_nz=0.2))
     v = prob.eval(s.x0)

@@ -54,8 +54,8 @@ class GraspConfig:
     rot_bound: float = 0.6
     """Hand rotation-vector box around the IK sample, rad."""
     table_pos_bound: float = 0.08
-    """``pos_bound`` when ``table`` is set (measured: flashlight 3/10 -> 7/10 feasible; without the table
-    the wider box made the other objects slower, not better)."""
+    """``pos_bound`` when ``table`` is set (measured on the flashlight when it lay on its side: 3/10 -> 7/10
+    feasible; without the table the wider box made the other objects slower, not better)."""
     table_rot_bound: float = 1.0
     """``rot_bound`` when ``table`` is set."""
     max_support_nz: float | None = None
@@ -63,7 +63,7 @@ class GraspConfig:
     contact of every pad except the activation finger's is at most this (0 = at or below the height where
     the surface turns vertical, e.g. a lying tube's axis). Pads with a downward-facing inward normal
     press the object into its support when the fingers squeeze, and it squirts out on the lift (measured
-    on the lying flashlight). None: no constraint (the paper's formulation)."""
+    on the flashlight when it lay on its side). None: no constraint (the paper's formulation)."""
     max_side_height: float | None = None
     """Low-grasp constraint: the contact point of every pad except the activation finger's is at most this
     high (object frame z, m). An upright can whose button is on top, held by pads next to the button,

@@ -43,8 +43,8 @@ class CodexConfig:
     max_table_pen: float = 0.002
     """m: robot-table penetration at the grasp above which a candidate is dropped."""
     grasp_table: bool = True
-    """Synthesize with the support plane as an obstacle (``GraspConfig.table``): without it most flashlight
-    candidates put fingers under the table."""
+    """Synthesize with the support plane as an obstacle (``GraspConfig.table``): without it most candidates
+    for the flashlight, when it lay on its side, put fingers under the table."""
     screen: bool = True
     """Rank the in-scene candidates by one nominal execution of the primitive (``codex_select``)."""
     seed: int = 0

@@ -87,6 +87,12 @@ class GMAConfig:
     """Damped least-squares iterations of the press target (1: one linear step from the current finger
     pose). One step mispredicts a long reach: on the air duster the finger reached its targets with the
     fingertip at the button's surface, 3.5 cm short of the commanded depth (activation 0.77 of threshold)."""
+    press_point: str = "tip"
+    """What the press moves onto the activation point: ``"tip"``, the fingertip site (the end of the distal
+    link, ~16 mm from where the pad touches), or ``"pad"``, the distal pad's centre, aimed one pad radius
+    outside the activation point along -d_act (so the pad's contact point lands on it). Measured on the
+    standing flashlight's 18 mm side button: with the tip the thumb pad slid off the button's rim onto the
+    tube (activation 0-0.15 of threshold)."""
     max_lead: float = 0.08
     """rad: arm targets stay within this of the measured joints (anti-windup of the palm tracking)."""
     grasp_residual: float = 0.5
@@ -218,6 +224,8 @@ class GraspMoveActuate:
 
     def __init__(self, sim, tool: str, cfg: GMAConfig | None = None):
         self.sim, self.tool, self.cfg = sim, tool, cfg or GMAConfig()
+        if self.cfg.press_point not in ("tip", "pad"):
+            raise ValueError(f"GMAConfig.press_point must be 'tip' or 'pad', not {self.cfg.press_point!r}")
         self.built = sim.scene
         lay = sim.layout
         self.arm = np.asarray(lay.groups["arm"], dtype=np.int64)
@@ -230,6 +238,8 @@ class GraspMoveActuate:
         order = sorted(FINGER_GROUP, key=FINGER_GROUP.get)
         self.finger_cols = [np.array([hand_names.index(j) for j in JOINTS_BY_FINGER[f]]) for f in order]
         self._scratch = mujoco.MjData(sim.model)
+        pads = {"thumb": "th_pad", "index": "if_pad", "middle": "mf_pad", "ring": "rf_pad"}
+        self.pad_geoms = [int(sim.model.geom(f"robot/{pads[f]}").id) for f in order]  # FINGER_GROUP order
         self.palm_rel = palm_offset(self.built)
         self.ctrl = PalmController(sim, PrimitiveConfig(max_joint_step=0.06, damping=0.05))
         self._q_off = _state_offset(sim.model, 1)
@@ -314,9 +324,15 @@ class GraspMoveActuate:
         jp = np.zeros((3, m.nv))
         d_world = quat_rotate(tool_quat, np.broadcast_to(ep.d_act_obj, (sim.num_envs, 3)))  # [N, 3]
         goal = self.cfg.press_depth * d_world  # [N, 3] fingertip displacement
+        pad = self.cfg.press_point == "pad"
         if ep.p_act_obj is not None:
             p_act = tool_pos + quat_rotate(tool_quat, np.broadcast_to(ep.p_act_obj, (sim.num_envs, 3)))
-            tips = sim.fingertip_pos[np.arange(sim.num_envs), ep.finger.astype(int)]  # [N, 3]
+            if pad:  # the pad centre one radius outside the point: its contact point on the point
+                radius = m.geom_size[self.pad_geoms, 0][ep.finger.astype(int)]  # [N]
+                p_act = p_act - radius[:, None] * d_world
+                tips = self._pad_centres(state, ep.finger)  # [N, 3]
+            else:
+                tips = sim.fingertip_pos[np.arange(sim.num_envs), ep.finger.astype(int)]  # [N, 3]
             reach = p_act - tips
             far = np.linalg.norm(reach, axis=-1, keepdims=True)
             goal = goal + reach * np.minimum(1.0, 0.05 / np.maximum(far, 1e-9))  # at most 5 cm of reach
@@ -335,13 +351,27 @@ class GraspMoveActuate:
                 sd.qpos[qadr] = q0 + dq
                 mujoco.mj_kinematics(m, sd)
                 mujoco.mj_comPos(m, sd)
+                point = sd.geom_xpos[self.pad_geoms[f]] if pad else sd.site_xpos[site]
                 if target is None:
-                    target = sd.site_xpos[site] + goal[i]
-                mujoco.mj_jacSite(m, sd, jp, None, site)
+                    target = point + goal[i]
+                if pad:
+                    mujoco.mj_jac(m, sd, jp, None, point, int(m.geom_bodyid[self.pad_geoms[f]]))
+                else:
+                    mujoco.mj_jacSite(m, sd, jp, None, site)
                 jac = jp[:, lay.dof_adr[self.hand[cols]]]  # [3, 4]
-                err = target - sd.site_xpos[site]
+                err = target - point
                 dq = np.clip(dq + jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(3), err), -0.8, 0.8)
             out[i, cols] = dq
+        return out
+
+    def _pad_centres(self, state: np.ndarray, finger: np.ndarray) -> np.ndarray:
+        """World centres [N, 3] of each world's activation-finger pad (kinematics on the scratch data)."""
+        m, sd = self.sim.model, self._scratch
+        out = np.zeros((len(state), 3))
+        for i in range(len(state)):
+            mujoco.mj_setState(m, sd, state[i], mujoco.mjtState.mjSTATE_INTEGRATION)
+            mujoco.mj_kinematics(m, sd)
+            out[i] = sd.geom_xpos[self.pad_geoms[int(finger[i])]]
         return out
 
     def place_tool(self, pos: np.ndarray, quat: np.ndarray) -> None:

@@ -47,7 +47,7 @@ class CodexTask:
     target_yaw: float = 0.0
     standoff: float = 0.12
     """Distance (m) from the target site, along its normal, at which the effect point should be."""
-    primitive: tuple[tuple[str, float], ...] = ()
+    primitive: tuple[tuple[str, float | str], ...] = ()
     """``GMAConfig`` fields this task's primitive overrides (``codex.gma_config``), as (name, value) pairs."""
     pool: int | None = None
     """Grasps synthesized per kept candidate (``CodexConfig.pool`` when None)."""
@@ -64,7 +64,9 @@ class CodexTask:
 TASKS: dict[str, CodexTask] = {t.name: t for t in (
     CodexTask("illuminate_toy", "illuminate the toy sloth with the flashlight", "functional/flashlight",
               "codex/toy_sloth", ("toy", "sloth", "plush", "doll", "teddy"), target_pos=(0.32, -0.15),
-              standoff=0.15),
+              standoff=0.15, pool=16,
+              primitive=(("press_iterations", 5), ("press_point", "pad"), ("press_depth", 0.05)),
+              goal_weights=(("tilt_scale", 100.0), ("clearance_scale", 0.03))),
     CodexTask("spray_whiteboard", "spray the whiteboard", "functional/spray_bottle", "codex/whiteboard",
               ("whiteboard", "board"), target_pos=(0.35, -0.16), standoff=0.14),
     CodexTask("spray_plant", "spray the plant", "functional/spray_bottle", "codex/potted_plant",

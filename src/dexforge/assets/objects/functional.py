@@ -109,20 +109,30 @@ def _draw_glue_gun(spec, root, rgba):
     _effector_sites(root, (0.085, 0, 0.115), (1, 0, 0))
 
 
+FLASHLIGHT_BUTTON_DIR = (0.0, 1.0, 0.0)
+"""Press direction of the standing flashlight's side button (horizontal, into the tube): the button sits on
+the tube's -y side, 11 cm up. Tilting the lens (+z at rest) about y to aim the beam keeps the press
+horizontal; on the -x side (facing the robot) the thumb grasps that pressed it ended under the tilted tube,
+where the arm could not follow (measured: palm 19-23 cm from its goal)."""
+
+
 def _draw_flashlight(spec, root, rgba):
-    r = 0.019
-    q = quat_z_to((1, 0, 0))
-    geom(root, G.mjGEOM_CYLINDER, (r, 0.0825), (0.0075, 0, r), quat=q, mat=material(spec, "tube", rgba))
-    geom(root, G.mjGEOM_CYLINDER, (r * 1.001, 0.018), (0.072, 0, r), quat=q, role="visual",
+    # standing on its flat tail cap (many flashlights tail-stand): tube axis +z, lens on top, an 18 mm side
+    # button 3 mm proud of the 38 mm tube
+    r, h = 0.019, 0.165
+    geom(root, G.mjGEOM_CYLINDER, (r, h / 2), (0, 0, h / 2), mat=material(spec, "tube", rgba))
+    geom(root, G.mjGEOM_CYLINDER, (r * 1.001, 0.018), (0, 0, h - 0.018), role="visual",
          rgba=(0.75, 0.75, 0.78, 1))  # bezel
-    geom(root, G.mjGEOM_CYLINDER, (r * 0.85, 0.0008), (0.0905, 0, r), quat=q, role="visual",
+    geom(root, G.mjGEOM_CYLINDER, (r * 0.85, 0.0008), (0, 0, h + 0.0005), role="visual",
          rgba=(1.0, 1.0, 0.8, 0.95))  # lens
-    btn = root.add_body(name="button", pos=[-0.03, 0, 2 * r])
-    _spring_joint(btn, "button", J.mjJNT_SLIDE, (0, 0, -1), (0.0, 0.003), stiffness=800.0, damping=5.0,
+    d = np.asarray(FLASHLIGHT_BUTTON_DIR)
+    btn = root.add_body(name="button", pos=(-r * d + np.array([0, 0, 0.11])).tolist())
+    _spring_joint(btn, "button", J.mjJNT_SLIDE, tuple(d), (0.0, 0.003), stiffness=800.0, damping=5.0,
                   armature=0.2)
-    geom(btn, G.mjGEOM_CYLINDER, (0.006, 0.002), (0, 0, 0.001), rgba=(0.1, 0.1, 0.1, 1), density=1100.0)
-    _press_sites(btn, (0, 0, 0.003), (0, 0, -1))
-    _effector_sites(root, (0.091, 0, r), (1, 0, 0))
+    geom(btn, G.mjGEOM_CYLINDER, (0.009, 0.002), (-0.001 * d).tolist(), quat=quat_z_to(d),
+         rgba=(0.1, 0.1, 0.1, 1), density=1100.0)
+    _press_sites(btn, (-0.003 * d).tolist(), tuple(d))
+    _effector_sites(root, (0, 0, h + 0.001), (0, 0, 1))
 
 
 def _draw_air_duster(spec, root, rgba):
@@ -175,10 +185,11 @@ _CATALOG = [
            JointInfo("trigger", "slide", (0.0, 0.012), handle="trigger_link", closed=0.0),
            Activation("trigger", 0.007, 0.0), ("grasp", "lift", "place", "actuate", "press")),
      _draw_glue_gun, (0.2, 0.35, 0.75, 1)),
-    (_info("flashlight", "tool", (0.165, 0.038, 0.042), 0.15,
-           "a flashlight lying along x, lens at +x; press the button on top (near the tail) to switch it on",
+    (_info("flashlight", "tool", (0.038, 0.041, 0.166), 0.15,
+           "a flashlight standing on its tail cap, lens on top (+z); press the button on the side of the tube "
+           "near the top (it faces -y) to switch it on",
            JointInfo("button", "slide", (0.0, 0.003), handle="button", closed=0.0),
-           Activation("button", 0.002, 0.0), ("grasp", "lift", "place", "press", "actuate", "point")),
+           Activation("button", 0.002, 0.0), ("grasp", "lift", "place", "press", "actuate", "point"), True),
      _draw_flashlight, (0.12, 0.12, 0.14, 1)),
     (_info("air_duster", "tool", (0.125, 0.066, 0.208), 0.3,
            "a can of compressed air standing upright; press the button on top to blow air out of the red straw "
