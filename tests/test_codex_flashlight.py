@@ -13,7 +13,7 @@ FL = "functional/flashlight"
 
 
 def _tool_world():
-    """The flashlight alone (free) on the task table, settled 0 s: (built, data, object)."""
+    """The flashlight alone (free) on the task table, at rest: (built, data, object)."""
     from dexforge.recipes.codex_tasks import TASKS, scene_dict
     from dexforge.scene.builder import build_scene
     from dexforge.scene.io import parse_scene_dict
@@ -49,7 +49,7 @@ def test_standing_flashlight_sites_button_horizontal_beam_up():
 
 def test_standing_flashlight_stands_on_its_tail():
     b, d, obj = _tool_world()
-    for _ in range(500):  # 1 s at 500 Hz or more
+    for _ in range(int(round(1.0 / b.model.opt.timestep))):  # 1 s
         mujoco.mj_step(b.model, d)
     up = d.xmat[obj.body_id].reshape(3, 3)[:, 2]
     assert np.degrees(np.arccos(np.clip(up[2], -1, 1))) < 1.0  # still upright
@@ -59,15 +59,25 @@ def test_standing_flashlight_stands_on_its_tail():
 def test_synthesized_grasp_puts_pads_on_the_tube_and_a_finger_on_the_button():
     from dexforge.grasp import GraspConfig
     from dexforge.grasp.functional import synthesize
+    from dexforge.grasp.hand import FINGER_ORDER, hand_object
 
     cfg = GraspConfig(table=True)
     gs = synthesize(FL, None, None, num=2, seed=0, config=cfg)
+    h = hand_object(FL, True)
     for g in gs:
-        assert g.feasible
-        on_tube = np.asarray(g.contact_dist) <= cfg.contact_tol + 1e-4
-        assert on_tube.sum() >= 3
-        assert g.activation_distance <= 0.01
-        assert g.q[2] > 0.0  # hand base above the table plane the tool stands on
+        assert g.feasible and g.activation_distance <= 0.01
+        h.data.qpos[h.free_qadr : h.free_qadr + 7] = g.q[:7]
+        h.data.qpos[h.joint_qadr] = g.q[7:]
+        mujoco.mj_forward(h.model, h.data)
+        k = FINGER_ORDER.index(g.finger)
+        near = [h.nearest(int(h.probe_geom[j])) for j in range(4)]
+        bodies = [h.model.body(int(h.model.geom_bodyid[n[2]])).name for n in near]
+        on_tube = [j for j in range(4) if j != k and not bodies[j].endswith("button")
+                   and abs(near[j][0] - h.pad_radius[j]) <= cfg.contact_tol + 1e-4]
+        assert len(on_tube) >= 3  # every other pad touches the tube itself
+        assert bodies[k].endswith("button")  # the activation pad is on the button
+        pts = np.array([n[1] for n in near])
+        assert pts[:, 2].min() > 0.01  # no pad under the tube: the tool stands on the table plane z = 0
 
 
 def test_pad_press_moves_the_activation_pad_along_the_press_direction():
@@ -79,7 +89,7 @@ def test_pad_press_moves_the_activation_pad_along_the_press_direction():
     from dexforge.sim.batch import BatchSim
 
     cfg = gma_config(TASKS["illuminate_toy"])
-    assert cfg.press_point == "pad" and cfg.press_depth == pytest.approx(0.05)
+    assert cfg.press_point == "pad" and cfg.press_depth == pytest.approx(0.05) and cfg.press_standoff > 0
     b = build_scene(parse_scene_dict(scene_dict(TASKS["illuminate_toy"])))
     sim = BatchSim.from_scene(b, 1, seed=0)
     prim = GraspMoveActuate(sim, "tool", cfg)
@@ -108,6 +118,12 @@ def test_pad_press_moves_the_activation_pad_along_the_press_direction():
         mujoco.mj_kinematics(sim.model, sd)
         moved = sd.geom_xpos[prim.pad_geoms[finger]] - pad0
         assert moved @ d_obj / np.linalg.norm(moved) > 0.8 and np.linalg.norm(moved) > 0.005  # along d
+        # the staged press's reach (press_standoff): the pad stops 1 cm outside the point, i.e. backs off here
+        dq_reach = prim._press_delta(ep, tp, tq, -0.01)[0]
+        mujoco.mj_setState(sim.model, sd, state[0], mujoco.mjtState.mjSTATE_INTEGRATION)
+        sd.qpos[sim.layout.qpos_adr[prim.hand]] += dq_reach
+        mujoco.mj_kinematics(sim.model, sd)
+        assert (sd.geom_xpos[prim.pad_geoms[finger]] - pad0) @ d_obj < -0.002
         tip_cfg = GraspMoveActuate(sim, "tool", gma_config(TASKS["spray_plant"]))
         dq_tip = tip_cfg._press_delta(ep, tp, tq)[0]  # the fingertip site aimed at the same point instead
         assert np.abs(dq_tip - dq).max() > 1e-3

@@ -93,6 +93,11 @@ class GMAConfig:
     outside the activation point along -d_act (so the pad's contact point lands on it). Measured on the
     standing flashlight's 18 mm side button: with the tip the thumb pad slid off the button's rim onto the
     tube (activation 0-0.15 of threshold)."""
+    press_standoff: float = 0.0
+    """With > 0 (and ``d_act_obj``) the actuation is staged: the first half of ``actuate_steps`` only reaches
+    (the press point to this far outside the activation point along -d_act), the second half presses. 0: one
+    combined reach-and-press target, which on the flashlight dragged the index pad into the tube beside the
+    button (activation 0; staged with 1 cm: 1.6)."""
     max_lead: float = 0.08
     """rad: arm targets stay within this of the measured joints (anti-windup of the palm tracking)."""
     grasp_residual: float = 0.5
@@ -312,7 +317,8 @@ class GraspMoveActuate:
         sim.set_joint_targets(targets)
         self.ctrl.reset(np.arange(sim.num_envs))
 
-    def _press_delta(self, ep: Episode, tool_pos: np.ndarray, tool_quat: np.ndarray) -> np.ndarray:
+    def _press_delta(self, ep: Episode, tool_pos: np.ndarray, tool_quat: np.ndarray,
+                     depth: float | None = None) -> np.ndarray:
         """Joint-target offsets [N, 16] moving each activation fingertip onto the activation point (when
         ``p_act_obj`` is given) and ``press_depth`` beyond it along d_act (``press_iterations`` damped
         least-squares steps on the finger's kinematics, 1 = one linear step)."""
@@ -323,7 +329,8 @@ class GraspMoveActuate:
         out = np.zeros((sim.num_envs, len(self.hand)))
         jp = np.zeros((3, m.nv))
         d_world = quat_rotate(tool_quat, np.broadcast_to(ep.d_act_obj, (sim.num_envs, 3)))  # [N, 3]
-        goal = self.cfg.press_depth * d_world  # [N, 3] fingertip displacement
+        depth = self.cfg.press_depth if depth is None else depth  # < 0: stop outside the activation point
+        goal = depth * d_world  # [N, 3] fingertip displacement
         pad = self.cfg.press_point == "pad"
         if ep.p_act_obj is not None:
             p_act = tool_pos + quat_rotate(tool_quat, np.broadcast_to(ep.p_act_obj, (sim.num_envs, 3)))
@@ -501,6 +508,8 @@ class GraspMoveActuate:
         adr, thr, rest = sim.layout.objects[self.tool].activation
         if ep.d_act_obj is not None:
             actuate_j = squeeze_j + self._press_delta(ep, tp3, tq3)
+        staged = ep.d_act_obj is not None and c.press_standoff > 0
+        reach_j = squeeze_j + self._press_delta(ep, tp3, tq3, -c.press_standoff) if staged else squeeze_j
         if c.actuate_squeeze:
             for f, k in FINGER_GROUP.items():
                 rows = ep.finger == k
@@ -508,9 +517,17 @@ class GraspMoveActuate:
                     if g != f:
                         actuate_j[np.ix_(rows, idx)] += c.actuate_squeeze
             actuate_j = np.clip(actuate_j, rng[:, 0], rng[:, 1])
+        half = c.actuate_steps // 2
         for s in range(c.actuate_steps):
-            u = min(1.0, (s + 1) / (0.5 * c.actuate_steps))
-            self._track(goal_pp, goal_pq, squeeze_j + (actuate_j - squeeze_j) * u)
+            if staged and s < half:  # reach only
+                u = min(1.0, (s + 1) / (0.5 * half))
+                self._track(goal_pp, goal_pq, squeeze_j + (reach_j - squeeze_j) * u)
+            elif staged:
+                u = min(1.0, (s + 1 - half) / (0.5 * (c.actuate_steps - half)))
+                self._track(goal_pp, goal_pq, reach_j + (actuate_j - reach_j) * u)
+            else:
+                u = min(1.0, (s + 1) / (0.5 * c.actuate_steps))
+                self._track(goal_pp, goal_pq, squeeze_j + (actuate_j - squeeze_j) * u)
             q = sim.get_state()[:, self._q_off + adr]
             act_level = np.maximum(act_level, np.abs(q - rest) / thr)
             force = np.maximum(force, sim.contact_forces(self.tool)[np.arange(n), ep.finger])
