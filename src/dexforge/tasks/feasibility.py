@@ -151,6 +151,10 @@ def _goal(sim, item: dict):
     return pos, quat, list(tgt.get("ignore_objects", ()))
 
 
+def _has_joints(sim, obj: str) -> bool:
+    return obj in sim.layout.objects and bool(sim.layout.objects[obj].joints)
+
+
 def _set_part_goal(sim, item: dict):
     """Put world 0's part at the goal of an ``articulate`` item; returns the function that undoes it."""
     import mujoco
@@ -190,7 +194,13 @@ def check_feasibility(cfg: SceneConfig, targets: list[dict], *, time_limit: floa
         obj = str(item["target"]["object"])
         desc = f"stage {item['stage']} ({item['kind']} goal at the {obj.replace('_', ' ')})"
         restore = _set_part_goal(sim, item) if item["kind"] == "articulate" else None
-        fixed = item["kind"] == "carry" or any(k in item["target"] for k in ("quat", "yaw", "pitch"))
+        # free-object grasps keep the plain frame (their grasp geometry is tuned for it): with a palm variant
+        # (turned 90 deg, pitched 20 deg) the water bottle's side grasp on ur10e_shadow failed in every world
+        # (0/64) where relocating the bottle had kept the plain frame (7/8); the critic relocates them instead
+        free_grasp = item["kind"] == "grasp" and item["target"].get("handle") in (None, False) and not _has_joints(
+            sim, obj)
+        fixed = (item["kind"] == "carry" or free_grasp
+                 or any(k in item["target"] for k in ("quat", "yaw", "pitch")))
         variants = [None] if fixed else list(POSE_FAMILY)
         if item["kind"] == "articulate":  # the hand keeps the orientation its approach chose while the part moves
             variants = [handle_variant.get(obj, (0.0, 0.0))]
