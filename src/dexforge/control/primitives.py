@@ -609,15 +609,21 @@ the palm (6.5 vs 5.3 cm out, leaning 13-15 deg, thumb 17 N vs fingers 6 N) and t
 frozen hand at the lift (bottle chain 16/32); at 0.65 27/32 (0.5: 19/32)."""
 
 
-def thumb_dir(sim) -> np.ndarray:
-    """Unit thumb-tip direction [3] in the palm frame at the scene's initial posture, projected onto the palm
-    plane (the side of the palm the thumb is on)."""
+def _initial_palm_frame(sim) -> tuple[mujoco.MjData, np.ndarray]:
+    """Kinematics of the scene's initial posture: the MjData and the palm site's rotation [3, 3]."""
     d = mujoco.MjData(sim.model)
     lay = sim.layout
     d.qpos[:] = sim.model.qpos0
     d.qpos[lay.qpos_adr] = lay.init_qpos[lay.qpos_adr]
     mujoco.mj_kinematics(sim.model, d)
-    rot = d.site_xmat[lay.palm_site_id].reshape(3, 3)
+    return d, d.site_xmat[lay.palm_site_id].reshape(3, 3)
+
+
+def thumb_dir(sim) -> np.ndarray:
+    """Unit thumb-tip direction [3] in the palm frame at the scene's initial posture, projected onto the palm
+    plane (the side of the palm the thumb is on)."""
+    lay = sim.layout
+    d, rot = _initial_palm_frame(sim)
     v = (d.site_xpos[lay.fingertip_site_ids[0]] - d.site_xpos[lay.palm_site_id]) @ rot
     v[2] = 0.0
     return v / max(np.linalg.norm(v), 1e-9)
@@ -626,12 +632,8 @@ def thumb_dir(sim) -> np.ndarray:
 def finger_frame(sim) -> tuple[np.ndarray, float]:
     """Unit finger direction [3] in the palm frame (mean non-thumb fingertip at the scene's initial posture,
     projected onto the palm plane) and the mean fingertip distance from the palm site (m)."""
-    d = mujoco.MjData(sim.model)
     lay = sim.layout
-    d.qpos[:] = sim.model.qpos0
-    d.qpos[lay.qpos_adr] = lay.init_qpos[lay.qpos_adr]
-    mujoco.mj_kinematics(sim.model, d)
-    rot = d.site_xmat[lay.palm_site_id].reshape(3, 3)
+    d, rot = _initial_palm_frame(sim)
     tips = (d.site_xpos[lay.fingertip_site_ids[1:]] - d.site_xpos[lay.palm_site_id]) @ rot  # [F-1, 3]
     v = tips.mean(0)
     v[2] = 0.0
