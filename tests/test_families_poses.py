@@ -14,7 +14,13 @@ import pytest
 
 from dexforge.control.targets import POSE_FAMILY, pose_variant, resolve_target_pose
 from dexforge.scene.io import parse_scene_dict
-from dexforge.tasks.feasibility import FEASIBLE, apply_pose_variants, check_feasibility, pose_variants, stage_targets
+from dexforge.tasks.feasibility import (
+    FEASIBLE,
+    apply_pose_variants,
+    check_feasibility,
+    pose_variants,
+    stage_targets,
+)
 
 DRAWER_QUAT = [0.9710810626051125, 0.0, 0.0, -0.2387500153920946]
 NEAR = [0.1244, -0.3268, 0.0]
