@@ -195,6 +195,7 @@ class _FakeEnv(EnvView):
     object_linvel = lambda self, o: self.v  # noqa: E731
     object_pos = lambda self, o: self.pos[o]  # noqa: E731
     start_object_pos = lambda self, o: self.start  # noqa: E731
+    joint_names = lambda self, o: []  # noqa: E731 - a bowl: no joints (the drawer branch of the destination)
     penetration = lambda self, name=None: __import__("torch").zeros(4, dtype=__import__("torch").float64)  # noqa: E731
 
     def run(self, src: str, steps: int = 1) -> list[tuple[list[bool], list[bool]]]:
