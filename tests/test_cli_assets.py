@@ -23,3 +23,9 @@ def test_assets_json_lists_live_registries():
     for rb in data["robots"]:
         assert rb["dof"] == len(rb["joints"]) > 0
         assert "hand" in rb["joint_groups"]
+
+
+def test_python_dash_m_dexforge_is_the_cli():
+    r = subprocess.run([sys.executable, "-m", "dexforge", "assets", "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert [x["id"] for x in json.loads(r.stdout)["robots"]] == ROBOTS.names()
