@@ -98,7 +98,9 @@ def test_pad_press_moves_the_activation_pad_along_the_press_direction():
     state = sim.get_state()
     sd = prim._scratch
     for finger in (0, 1):  # thumb, index
-        pad0 = prim._pad_centres(state, np.array([finger]))[0]
+        mujoco.mj_setState(sim.model, sd, state[0], mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_kinematics(sim.model, sd)
+        pad0 = sd.geom_xpos[prim.pad_geoms[finger]].copy()  # the pad's centre now
         # a press direction this finger can follow from here: the way its pad moves when the last joint flexes
         last = sim.layout.qpos_adr[prim.hand[prim.finger_cols[finger][-1]]]
         mujoco.mj_setState(sim.model, sd, state[0], mujoco.mjtState.mjSTATE_INTEGRATION)

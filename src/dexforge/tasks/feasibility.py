@@ -272,6 +272,14 @@ def apply_pose_variants(stages: list, variants: dict[str, dict]) -> list:
     return out
 
 
+def refined_stages(stages: list, result) -> list:
+    """``stages`` with the palm variants that the last refine round's feasibility checks needed (``result``: a
+    refine result with ``rounds``)."""
+    if not result.rounds or not stages:
+        return list(stages)
+    return apply_pose_variants(list(stages), pose_variants(result.rounds[-1].get("checks", [])))
+
+
 # ------------------------------------------------------------------------------------- offline critic
 
 

@@ -25,7 +25,7 @@ from dexforge.scene.config import RandomizationConfig, SceneConfig
 from dexforge.tasks.configure import configure_scene, robot_context
 from dexforge.tasks.decompose import decompose
 from dexforge.tasks.errors import TaskGenError
-from dexforge.tasks.feasibility import apply_pose_variants, pose_variants, stage_targets
+from dexforge.tasks.feasibility import refined_stages, stage_targets
 from dexforge.tasks.instruction import InstructionRefused
 from dexforge.tasks.library import library_context
 from dexforge.tasks.proposal import Proposal
@@ -194,9 +194,8 @@ def build_task(client, index: int, opts: GenerateOptions, proposal: Proposal, ta
                               + ("every check passes" if r["passed"] else "failed " + ", ".join(r.get("failed", [])))
                               + f", {len(r.get('directives', []))} directive(s), {r.get('seconds', 0):.1f} s"))
     atomic_write_json(task_dir / "refine.json", result.to_dict())
-    stages = decompose(client, proposal, result.config, objects=objects, robot=robot)
-    if result.rounds:  # palm variants (yaw / pitch) the feasibility check needed on the final scene
-        stages = apply_pose_variants(stages, pose_variants(result.rounds[-1].get("checks", [])))
+    # with the palm variants (yaw / pitch) the feasibility check needed on the final scene
+    stages = refined_stages(decompose(client, proposal, result.config, objects=objects, robot=robot), result)
     final = apply_default(result.config.model_copy(update={"stages": stages}), opts.randomization)
     write_task(task_dir, final)
     out = TaskOutcome(index=index, task_dir=task_dir.name, task_name=proposal.task_name,
@@ -389,10 +388,7 @@ def refine_task_dir(task_dir: str | Path, *, llm: str | None = None, max_refine:
     desc = prop.description if prop else (cfg.instruction or cfg.name)
     result = refine_scene(client, cfg, task_description=desc, joint_requirements=req, renders_dir=renders,
                           max_rounds=max_refine, stage_targets=(lambda c: stage_targets(c.stages, articulate=True)) if cfg.stages else None)
-    stages = list(cfg.stages)
-    if result.rounds and stages:
-        stages = apply_pose_variants(stages, pose_variants(result.rounds[-1].get("checks", [])))
-    final = result.config.model_copy(update={"stages": stages})
+    final = result.config.model_copy(update={"stages": refined_stages(cfg.stages, result)})
     write_task(task_dir, final)
     record = {**result.to_dict(), "renders": str(renders.relative_to(task_dir)) if renders else None,
               "joint_requirements": req}
