@@ -1,7 +1,7 @@
 """Where a stage's hand goes, per world: the palm goal of a stage (``target_pos/quat`` of the generated code),
 the point the hand works on, and the destination of a carried object. Shared by the action modules.
 
-Approach stages before a grasp end at the **grasp pose** (:func:`~dexforge.control.primitives.grasp_pose`:
+Approach stages before a grasp end at the **grasp pose** (:func:`~dexforge.control.grasp_pose.grasp_pose`:
 fingers around the object or handle), not at the decomposer's pre-grasp point; carry stages (an action with
 ``carries`` and a target) end with the held object at the target point (palm goal = palm + target - object).
 """

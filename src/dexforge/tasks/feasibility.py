@@ -6,7 +6,7 @@ Before training starts, :func:`check_feasibility` plans (with :mod:`dexforge.con
 planner the run uses) from the home pose to the palm goal of every motion-planning stage:
 
 * an approach before a grasp plans, as the run does, to the grasp pose backed off ``STANDOFF_M`` along the
-  palm normal (:func:`dexforge.control.primitives.grasp_pose`), at the object's handle when it has joints
+  palm normal (:func:`dexforge.control.grasp_pose.grasp_pose`), at the object's handle when it has joints
   (the run's ``actions.goals.grasp_target`` adds the stage joint's handle the same way);
 * a carry (``move`` of a held object) plans to the palm pose that puts the held object's grasp at the
   destination point, ignoring the held object and the destination;
@@ -122,7 +122,7 @@ def _object_of(st: dict, prev: dict | None) -> str | None:
 
 def _goal(sim, item: dict):
     """(pos [3], quat [4], ignore_objects) of one stage target in world 0 of ``sim``."""
-    from dexforge.control.primitives import grasp_pose
+    from dexforge.control.grasp_pose import grasp_pose
     from dexforge.control.targets import resolve_target_pose
 
     tgt = dict(item["target"])
