@@ -96,7 +96,11 @@ class CarryAction(Action):
         sq, speed = (FREE_SQUEEZE, CARRY_SPEED) if pt is None else (0.0, None)
         import numpy as np
 
+        # the straight lift also ignores the destination: grasping the block beside the book, the
+        # ur10e_shadow forearm rests 4 mm into the book, and every lift plan was refused as starting in
+        # collision (stack: move 1/16 with the grasp prior; the carry segment still checks the destination)
+        lift_ignore = held + ([str(rs.facts.dest)] if rs.facts.dest else [])
         return [PlanSegment(lambda sim, w: (sim.palm_pos[w] + np.array([0.0, 0.0, CARRY_LIFT]), sim.palm_quat[w].copy()),
-                            held, "lift", pt, pre_steps=15, squeeze=sq, max_joint_speed=speed),
+                            lift_ignore, "lift", pt, pre_steps=15, squeeze=sq, max_joint_speed=speed),
                 PlanSegment(lambda sim, w: stage_goal(sim, w, rs), held, "carry", pt, squeeze=sq,
                             max_joint_speed=speed)]

@@ -22,6 +22,15 @@ ABOVE_FLAT = 0.07
 target: released from 12 cm above the book, the opening hand flung the block off it (stack release 0/8 on
 ``franka_leap``; 1/8 at 4 cm and at 7 cm)."""
 FLAT_HEIGHT = 0.06
+
+
+def flat_support(info: dict | None) -> bool:
+    """A destination's library entry (``container``, ``size_m``) is a flat support: no container, at most
+    :data:`FLAT_HEIGHT` tall (the book). The carry ends :data:`ABOVE_FLAT` above it and ``release`` sets the
+    object down on it."""
+    return bool(info) and not info.get("container") and float((info.get("size_m") or [0, 0, 1])[2]) <= FLAT_HEIGHT
+
+
 ABOVE_PART = 0.07
 """Metres above a drawer's top of the carry target over its open part (``targets`` ``inside``): the carried
 object clears the chest and drops less than from ``ABOVE_DEST``."""
@@ -54,7 +63,7 @@ class Move(CarryAction):
     def decompose(self, ctx: StepContext) -> dict:
         dest = ctx.target or ctx.object
         info = ctx.target_info or {}
-        flat = bool(info) and not info.get("container") and float(info.get("size_m", [0, 0, 1])[2]) <= FLAT_HEIGHT
+        flat = flat_support(info)
         target = {"object": dest, "anchor": "top", "offset": [0.0, 0.0, ABOVE_FLAT if flat else ABOVE_DEST],
                   "approach": "top"}
         slide = next((j for j in info.get("articulated_joints") or [] if j.get("type") == "slide"), None)

@@ -1,12 +1,16 @@
 """release: open the hand and let the object come to rest in/on the destination.
 
-The prior drives the hand joints back to the scene's initial (open) targets; the arm holds.
+The prior drives the hand joints back to the scene's initial (open) targets; the arm holds. Onto a flat
+support (:func:`~dexforge.actions.move.flat_support`: the book) the prior is
+:class:`~dexforge.control.primitives.SetDown` instead: the palm lowers the object to :data:`SET_DOWN_CLEARANCE`
+above the support's top, the hand opens, the open hand rises; such a stage runs in control mode ``both``.
 """
 
 from __future__ import annotations
 
 from dexforge.actions.base import Action, ActionConfig, StepContext, register
 from dexforge.actions.codegen import CONTACT_N, dest_top
+from dexforge.actions.move import flat_support
 from dexforge.control import primitives as P
 
 REST_SPEED = 0.05
@@ -21,6 +25,41 @@ RIM_CLEARANCE = 0.02
 """Metres above the destination's top under which a released object's origin counts as in/on it."""
 IN_DEST = 0.06
 """Smallest horizontal distance (m) from the destination's origin counted as in/on it."""
+SET_DOWN_CLEARANCE = 0.01
+"""Metres between the held object's bottom and a flat support's top where :class:`~dexforge.control.primitives.
+SetDown` stops lowering (the carry ends 7 cm above it)."""
+
+
+def side_lift(f) -> float:
+    """Metres an object's origin (its bottom) rises when it rests on its side: half its larger horizontal extent.
+    The ur10e_shadow grasp turns the block 90 deg; set down on the book its origin was 5.5 cm above the book's
+    base, over the 5 cm (book top + :data:`RIM_CLEARANCE`) the test allowed (stack release 0/16 resting)."""
+    return 0.5 * max(float(f.object_size[0]), float(f.object_size[1])) if f.object_size else 0.0
+
+
+def dest_info(scene_config, name: str | None) -> dict | None:
+    """The library entry of scene object ``name`` as the decomposer sees it (``container``, ``size_m`` scaled)."""
+    if name is None:
+        return None
+    try:
+        from dexforge.assets.objects import OBJECTS
+
+        oc = scene_config.object(name)
+        info = OBJECTS.get(oc.asset).info
+    except Exception:  # noqa: BLE001 - an unknown asset has no entry
+        return None
+    size = [float(v) * float(oc.scale) for v in info.size] if info.size is not None else None
+    return {"container": bool(getattr(info, "container", False)), "size_m": size}
+
+
+def set_down_drop(obj: str, dest: str, dest_height: float):
+    """``sim -> [N]``: metres the palm lowers so the held object's bottom (its origin) ends
+    :data:`SET_DOWN_CLEARANCE` above the support's top (its origin + ``dest_height``)."""
+
+    def fn(sim):
+        return sim.object_pos(obj)[:, 2] - (sim.object_pos(dest)[:, 2] + dest_height) - SET_DOWN_CLEARANCE
+
+    return fn
 
 
 @register
@@ -54,7 +93,7 @@ class Release(Action):
             out += (f"    dest = drawer_inside(env, {f.dest!r})\n"
                     f"    dxy = torch.linalg.norm(env.object_pos({o})[:, :2] - dest[:, :2], dim=-1)\n"
                     f"    rest = rest & (dxy < {max(f.distance, IN_DEST)})"
-                    f" & (env.object_pos({o})[:, 2] - dest[:, 2] < {dest_top(f) + RIM_CLEARANCE:.4f})\n")
+                    f" & (env.object_pos({o})[:, 2] - dest[:, 2] < {dest_top(f) + RIM_CLEARANCE + side_lift(f):.4f})\n")
         hold = HANDLE_OPEN_STEPS if (f.dest is None and f.joint is not None) else REST_STEPS
         out += f"    ok = env.streak('released', free & rest) >= {hold}\n"
         # fell below the destination's base / off the table (it drops from where the hand held it)
@@ -65,6 +104,9 @@ class Release(Action):
         return out
 
     def prior(self, sim, rs, f, init_q, cfg):
+        info = dest_info(sim.scene.config, f.dest) if f.dest is not None and f.object is not None else None
+        if flat_support(info):
+            return P.SetDown(sim, init_q, set_down_drop(f.object, f.dest, float(info["size_m"][2])), cfg)
         return P.Release(sim, init_q, cfg)
 
     def decompose(self, ctx: StepContext) -> dict:
@@ -72,5 +114,5 @@ class Release(Action):
             return {"method": "RL", "control_joint": "hand",
                     "success": f"no fingertip touches the {ctx.word} handle"}
         where = f"in/on the {ctx.target.replace('_', ' ')}" if ctx.target else "on the table"
-        return {"method": "RL", "control_joint": "hand",
+        return {"method": "RL", "control_joint": "both" if flat_support(ctx.target_info) else "hand",
                 "success": f"the {ctx.word} rests {where} and no fingertip touches it"}

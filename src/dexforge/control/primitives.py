@@ -12,8 +12,9 @@ Primitives are built per stage from its atomic action (:func:`primitive_for`):
 * ``move`` / ``place`` / ``push`` -- the palm translates so the object goes over its destination;
 * ``open`` / ``close`` -- the palm follows the handle's arc about the hinge axis (``data.xaxis/xanchor`` of
   the joint) or the drawer's slide axis while the fingers keep squeezing;
-* ``release`` -- the hand opens to its start-of-task posture; ``press`` -- the index fingertip is driven
-  onto the activation site; ``rotate`` -- the palm turns about its normal while squeezing.
+* ``release`` -- the hand opens to its start-of-task posture (onto a flat support: :class:`SetDown` lowers the
+  object onto it first and lifts the open hand after); ``press`` -- the index fingertip is driven onto the
+  activation site; ``rotate`` -- the palm turns about its normal while squeezing.
 
 Modules: the settings, palm tracking and base class are in :mod:`~dexforge.control.primitive_base`, the grasp
 poses in :mod:`~dexforge.control.grasp_pose`, press / sweep / sequence in
@@ -282,6 +283,46 @@ class Release(Primitive):
         out = self.start_q.copy()
         out[:, self.hand] = self.start_q[:, self.hand] + u * (self.open_q[None, self.hand] - self.start_q[:, self.hand])
         return out
+
+
+class SetDown(Primitive):
+    """Put a held object down on a support, then let go: the palm lowers by ``drop_fn(sim) -> [N]`` m (evaluated
+    at the episode start, clipped to ``[0, max_drop]``) while the hand squeezes its start grip, the hand opens
+    to ``open_q`` [J], then the palm rises ``rise`` m straight up with the hand open, so the fingers leave the
+    object vertically. Phases (control steps): ``lower_steps`` down + 10 settling, ``cfg.close_steps`` opening
+    + 10, ``lower_steps`` up.
+
+    Opening the hand where the carry ended (7 cm above the book) dragged the block sideways off it: the thumb
+    let go first and the closed fingers pushed the block 10-16 cm (stack on ``franka_leap``: release 0/8 prior
+    alone; set down: 8/8, docs/actions.md)."""
+
+    uses_arm = True
+
+    def __init__(self, sim, open_q: np.ndarray, drop_fn, cfg=None, *, rise: float = 0.06, squeeze: float = 0.15,
+                 lower_steps: int = 30, max_drop: float = 0.15):
+        super().__init__(sim, cfg)
+        self.open_q = np.asarray(open_q, dtype=float)
+        self.drop_fn = drop_fn
+        self.rise, self.squeeze, self.lower_steps, self.max_drop = float(rise), float(squeeze), int(lower_steps), float(max_drop)
+        self.drop = np.zeros(sim.num_envs)  # [N] metres the palm goes down
+
+    def _reset(self, ids):
+        self.drop[ids] = np.clip(np.asarray(self.drop_fn(self.sim), dtype=float), 0.0, self.max_drop)[ids]
+
+    def _targets(self):
+        ls, cs = max(self.lower_steps, 1), max(self.cfg.close_steps, 1)
+        s_open = ls + 10
+        s_up = s_open + cs + 10
+        down = np.clip((self.t + 1) / ls, 0.0, 1.0)  # [N]
+        opening = np.clip((self.t + 1 - s_open) / cs, 0.0, 1.0)[:, None]
+        up = np.clip((self.t + 1 - s_up) / ls, 0.0, 1.0)
+        grip = squeeze_posture(self.sim, self.start_q, self.squeeze)
+        out = self.start_q.copy()
+        h = self.hand
+        out[:, h] = grip[:, h] + opening * (self.open_q[None, h] - grip[:, h])
+        pos = self.start_palm[:, :3].copy()
+        pos[:, 2] += self.rise * up - self.drop * down
+        return self._palm_track(out, pos, self.start_palm[:, 3:])
 
 
 class Rotate(_Squeeze):
