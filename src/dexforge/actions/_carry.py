@@ -7,6 +7,8 @@ m; 0 for a push) then translates the palm by the object's offset to the goal, th
 
 from __future__ import annotations
 
+import numpy as np
+
 from dexforge.actions.base import Action, ActionConfig
 from dexforge.actions.codegen import DEFAULT_PUSH, dest_expr
 from dexforge.actions.goals import (
@@ -25,6 +27,27 @@ from dexforge.control.segments import PlanSegment
 SUNK = 0.1
 """Metres below its start at which a carried object counts as dropped off the table (fail)."""
 CARRY_WEIGHTS = {"tips": 0.3, "touch": 0.3, "to_goal": 1.5, "to_goal_fine": 0.5, "height": 0.5, "action": 0.01}
+
+
+def lift_goal(sim, w: int, rs) -> tuple[np.ndarray, np.ndarray]:
+    """Palm goal of a carry's ``lift`` segment in world ``w``: straight up by :data:`CARRY_LIFT`; into a drawer
+    (target ``inside``) up to the carry target's height when that is higher, so the carry that follows is a
+    horizontal line."""
+    from dexforge.control.targets import resolve_target_pose
+
+    rise = CARRY_LIFT
+    if rs.target.get("inside"):
+        point, _ = resolve_target_pose(sim.scene, sim.world_data(w), rs.target)
+        rise = max(rise, float(point[2] - sim.object_pos(rs.facts.object)[w, 2]))
+    return sim.palm_pos[w] + np.array([0.0, 0.0, rise]), sim.palm_quat[w].copy()
+
+
+INTO_DRAWER_STEPS = 150
+"""Control steps of the Cartesian carry over an open drawer (the line takes 60 %: ~0.3 m in 4.5 s). A planned
+carry there (store on ``ur10e_shadow``) swung the arm up to 1.8 m in 2 of 4 worlds (470 control steps); every
+world of a batch waits for its longest plan, and the held rubik cube creeps out of the still hand (contact force
+98 -> 0 N over 800 steps): move 0-1/4. Lifted to the target height first, the line is horizontal, above the
+chest."""
 
 
 class CarryAction(Action):
@@ -94,13 +117,14 @@ class CarryAction(Action):
         # free objects: the hand holds its grasp targets while carried (closing further made it slip)
         pt = None if rs.facts.joint is None else object_point(rs.facts)
         sq, speed = (FREE_SQUEEZE, CARRY_SPEED) if pt is None else (0.0, None)
-        import numpy as np
-
         # the straight lift also ignores the destination: grasping the block beside the book, the
         # ur10e_shadow forearm rests 4 mm into the book, and every lift plan was refused as starting in
         # collision (stack: move 1/16 with the grasp prior; the carry segment still checks the destination)
         lift_ignore = held + ([str(rs.facts.dest)] if rs.facts.dest else [])
-        return [PlanSegment(lambda sim, w: (sim.palm_pos[w] + np.array([0.0, 0.0, CARRY_LIFT]), sim.palm_quat[w].copy()),
-                            lift_ignore, "lift", pt, pre_steps=15, squeeze=sq, max_joint_speed=speed),
-                PlanSegment(lambda sim, w: stage_goal(sim, w, rs), held, "carry", pt, squeeze=sq,
-                            max_joint_speed=speed)]
+        lift = PlanSegment(lambda sim, w: lift_goal(sim, w, rs), lift_ignore, "lift", pt, pre_steps=15, squeeze=sq,
+                           max_joint_speed=speed)
+        if rs.target.get("inside"):  # over an open drawer: a slow horizontal palm line (INTO_DRAWER_STEPS)
+            return [lift, PlanSegment(lambda sim, w: stage_goal(sim, w, rs), held, "carry", cartesian=True,
+                                      cartesian_steps=INTO_DRAWER_STEPS)]
+        return [lift, PlanSegment(lambda sim, w: stage_goal(sim, w, rs), held, "carry", pt, squeeze=sq,
+                                  max_joint_speed=speed)]

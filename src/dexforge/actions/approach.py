@@ -1,7 +1,8 @@
 """approach: bring the palm to the stage's target pose (before a grasp: the grasp pose itself).
 
-Motion-planning by default (collision-checked plan to a stand-off ``STANDOFF`` m back along the palm normal,
-then a straight Cartesian line into the grasp pose that may touch the object). As an RL prior the same plan
+Motion-planning by default (a palm far from home first plans back to its home pose, :func:`home_goal`; then a
+collision-checked plan to a stand-off ``STANDOFF`` m back along the palm normal, then a straight Cartesian line
+into the grasp pose that may touch the object). As an RL prior the same plan
 runs per world (:class:`PlannedApproach`); the generic prior is the straight palm line alone.
 """
 
@@ -29,6 +30,25 @@ PRESS_CLEARANCE = 0.10
 """Metres above a button's activation site of the approach before a press (palm down; no grasp first)."""
 TALL_RATIO = 1.5
 """A free object taller than this times its footprint is approached from the side."""
+HOME_NEAR_M = 0.05
+"""An approach whose palm starts farther than this (m) from its home pose (or :data:`HOME_NEAR_RAD` turned)
+first plans back to the home palm pose (segment ``home``): after the drawer was pulled and let go, the plan to
+the rubik cube's stand-off ended in an arm posture whose wrist_1 link hit the table on the final line down, 4 cm
+above the grasp pose (store on ``ur10e_shadow``: approach 0/16); from the home palm pose the same line reaches
+it. A palm near home keeps its pose (a one-waypoint plan: the arm holds)."""
+HOME_NEAR_RAD = 0.3
+
+
+def home_goal(sim, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """Goal of the ``home`` segment in world ``w``: the home palm pose, or the current one when near it."""
+    from dexforge.control.grasp_pose import home_palm_pose
+
+    pos, quat = home_palm_pose(sim)
+    cur_p, cur_q = sim.palm_pos[w].copy(), sim.palm_quat[w].copy()
+    turn = 2 * math.acos(min(1.0, abs(float(quat @ cur_q))))
+    if np.linalg.norm(cur_p - pos) <= HOME_NEAR_M and turn <= HOME_NEAR_RAD:
+        return cur_p, cur_q
+    return pos, quat
 
 
 @register
@@ -80,7 +100,8 @@ class Approach(Action):
         if goal_kind(rs) == "grasp":
             tgt = grasp_target(rs)
             obj = rs.target.get("object")
-            return [PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt, standoff=STANDOFF), [], "standoff"),
+            return [PlanSegment(home_goal, [], "home"),
+                    PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt, standoff=STANDOFF), [], "standoff"),
                     PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt), [str(obj)], "final_approach",
                                 cartesian=True)]
         return super().plan_segments(rs)

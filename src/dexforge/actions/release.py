@@ -3,10 +3,13 @@
 The prior drives the hand joints back to the scene's initial (open) targets; the arm holds. Onto a flat
 support (:func:`~dexforge.actions.move.flat_support`: the book) the prior is
 :class:`~dexforge.control.primitives.SetDown` instead: the palm lowers the object to :data:`SET_DOWN_CLEARANCE`
-above the support's top, the hand opens, the open hand rises; such a stage runs in control mode ``both``.
+above the support's top, the hand opens, the open hand rises; into a drawer (a destination with a slide joint)
+the same, lowered onto the drawer's bottom (:func:`support_drop`). Such a stage runs in control mode ``both``.
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from dexforge.actions.base import Action, ActionConfig, StepContext, register
 from dexforge.actions.codegen import CONTACT_N, dest_top
@@ -50,6 +53,41 @@ def dest_info(scene_config, name: str | None) -> dict | None:
         return None
     size = [float(v) * float(oc.scale) for v in info.size] if info.size is not None else None
     return {"container": bool(getattr(info, "container", False)), "size_m": size}
+
+
+def slide_dest(sim, name: str | None) -> bool:
+    """Scene object ``name`` has a slide joint (a drawer: the object goes into its open part)."""
+    if name is None or name not in sim.layout.objects:
+        return False
+    import mujoco
+
+    adr = [j.qpos_adr for j in sim.layout.objects[name].joints.values()]
+    types = sim.model.jnt_type[np.isin(sim.model.jnt_qposadr, adr)]
+    return bool((types == mujoco.mjtJoint.mjJNT_SLIDE).any())
+
+
+def support_drop(obj: str):
+    """``sim -> [N]``: metres the palm lowers so the held object's lowest point ends :data:`SET_DOWN_CLEARANCE`
+    above the first surface under the middle of its bottom (a ray straight down, the object itself excluded):
+    the drawer's bottom board, 19 cm under the carry height (set down there, the LEAP hand no longer flings the
+    rubik cube out of the drawer's open part)."""
+    import mujoco
+
+    from dexforge.control.targets import geoms_aabb
+
+    def fn(sim):
+        out = np.zeros(sim.num_envs)
+        lay = sim.layout.objects[obj]
+        for w in range(sim.num_envs):
+            d = sim.world_data(w)
+            lo, hi = geoms_aabb(sim.model, d, lay.geom_ids)
+            pnt = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2] - 1e-3])
+            gid = np.zeros(1, dtype=np.int32)
+            dist = mujoco.mj_ray(sim.model, d, pnt, np.array([0.0, 0.0, -1.0]), None, 1, int(lay.body_id), gid)
+            out[w] = (dist - SET_DOWN_CLEARANCE) if dist >= 0 else 0.0
+        return out
+
+    return fn
 
 
 def set_down_drop(obj: str, dest: str, dest_height: float):
@@ -107,6 +145,8 @@ class Release(Action):
         info = dest_info(sim.scene.config, f.dest) if f.dest is not None and f.object is not None else None
         if flat_support(info):
             return P.SetDown(sim, init_q, set_down_drop(f.object, f.dest, float(info["size_m"][2])), cfg)
+        if f.object is not None and slide_dest(sim, f.dest):
+            return P.SetDown(sim, init_q, support_drop(f.object), cfg, max_drop=0.3)
         return P.Release(sim, init_q, cfg)
 
     def decompose(self, ctx: StepContext) -> dict:
@@ -114,5 +154,7 @@ class Release(Action):
             return {"method": "RL", "control_joint": "hand",
                     "success": f"no fingertip touches the {ctx.word} handle"}
         where = f"in/on the {ctx.target.replace('_', ' ')}" if ctx.target else "on the table"
-        return {"method": "RL", "control_joint": "both" if flat_support(ctx.target_info) else "hand",
+        info = ctx.target_info or {}
+        drawer = any(j.get("type") == "slide" for j in info.get("articulated_joints") or [])
+        return {"method": "RL", "control_joint": "both" if (flat_support(info) or drawer) else "hand",
                 "success": f"the {ctx.word} rests {where} and no fingertip touches it"}

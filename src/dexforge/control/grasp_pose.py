@@ -51,6 +51,14 @@ def _initial_palm_frame(sim) -> tuple[mujoco.MjData, np.ndarray]:
     return d, d.site_xmat[lay.palm_site_id].reshape(3, 3)
 
 
+def home_palm_pose(sim) -> tuple[np.ndarray, np.ndarray]:
+    """Palm site pose (pos [3], quat [4]) at the scene's initial posture (no reset noise)."""
+    d, rot = _initial_palm_frame(sim)
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rot).reshape(9))
+    return d.site_xpos[sim.layout.palm_site_id].copy(), q / np.linalg.norm(q)
+
+
 def thumb_dir(sim) -> np.ndarray:
     """Unit thumb-tip direction [3] in the palm frame at the scene's initial posture, projected onto the palm
     plane (the side of the palm the thumb is on)."""
