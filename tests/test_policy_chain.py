@@ -94,6 +94,7 @@ def test_randomized_worlds_reuse_one_plan_and_zero_residual_is_the_prior(tmp_pat
     assert m["stages"][0]["pool_successes"] == 3, m["stages"]
     ev = r.chain(3, zero_residual=True, reset_offset=123)
     stats = r.plan_stats()
-    (seg,) = stats.values()
-    assert seg["planned"] == 1 and seg["reused"] == 5 and seg["rejected"] == 0, stats
+    assert stats and all(k.startswith("00_approach_cabinet/") for k in stats), stats
+    for seg in stats.values():  # every segment of the approach: planned once, shifted onto the other worlds
+        assert seg["planned"] == 1 and seg["reused"] == 5 and seg["rejected"] == 0, stats
     assert ev["per_stage"][0]["succeeded"] == 3 and ev["success_rate"] > 0, ev

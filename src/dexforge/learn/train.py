@@ -37,6 +37,20 @@ class StageTrainResult:
     """Per PPO iteration: ``reward/<term>`` means, ``rollout/success_rate``, ``timesteps``."""
 
 
+def exploration_for_prior(cfg: PPOConfig, prior_success: float | None, drop: float) -> PPOConfig:
+    """``cfg`` with the initial log-std of a residual policy lowered by ``drop`` times the measured success of
+    its prior alone (``prior_success`` in [0, 1]; None: no prior, ``cfg`` unchanged).
+
+    Why (``docs/policy.md``, "Exploration noise and a working prior"): PPO's clipped step moves the action mean
+    by about the exploration sigma per update, so on a prior that already works a sigma of 0.37 (GenDexHand's
+    start) drifts the residual off it (a block grasp: prior alone 64/64, after 30k PPO steps 4/64), while a
+    prior that fails needs that sigma to find anything (a lemon grasp: 2/64 -> 36/64)."""
+    if prior_success is None or drop <= 0.0:
+        return cfg
+    p = min(max(float(prior_success), 0.0), 1.0)
+    return replace(cfg, log_std_init=cfg.log_std_init - drop * p)
+
+
 def train_stage(stage: StageEnv, stage_dir: str | Path, *, timesteps: int, cfg: PPOConfig | None = None,
                 resume: bool = False, seed: int = 0, progress: bool = True,
                 checkpoint_every: int = 0) -> StageTrainResult:

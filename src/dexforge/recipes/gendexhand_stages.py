@@ -81,6 +81,10 @@ class TrainOptions:
     stage_steps: int = STAGE_STEPS
     """Control steps of one stage episode (``no_subgoal``: twice this for the whole task); small values are for
     smoke tests."""
+    explore_drop: float = 1.0
+    """RL stages with a prior: the PPO policy's initial log-std is ``ppo.log_std_init`` minus this times the
+    prior alone's success on the stage's start worlds, measured before training (prior at 1.0: sigma
+    0.37 -> 0.14; at 0: unchanged). 0 turns it off (:func:`dexforge.learn.train.exploration_for_prior`)."""
     plan_reuse: bool = True
     """Motion-planning stages shift a stored plan onto a randomized world whose start and goal are close
     (:mod:`dexforge.learn.plan_reuse`, collision-checked) instead of planning every world from scratch."""
