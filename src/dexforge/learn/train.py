@@ -37,18 +37,22 @@ class StageTrainResult:
     """Per PPO iteration: ``reward/<term>`` means, ``rollout/success_rate``, ``timesteps``."""
 
 
-def exploration_for_prior(cfg: PPOConfig, prior_success: float | None, drop: float) -> PPOConfig:
-    """``cfg`` with the initial log-std of a residual policy lowered by ``drop`` times the measured success of
-    its prior alone (``prior_success`` in [0, 1]; None: no prior, ``cfg`` unchanged).
+def exploration_for_prior(cfg: PPOConfig, prior_success: float | None, drop: float,
+                          start: float = 0.8) -> PPOConfig:
+    """``cfg`` with the initial log-std of a residual policy lowered by up to ``drop`` when its prior alone
+    already works: by ``drop * (p - start) / (1 - start)`` for a measured prior success ``p`` above ``start``
+    (``p`` = 1: the whole ``drop``), unchanged at or below ``start`` and without a prior (``prior_success``
+    None).
 
-    Why (``docs/policy.md``, "Exploration noise and a working prior"): PPO's clipped step moves the action mean
-    by about the exploration sigma per update, so on a prior that already works a sigma of 0.37 (GenDexHand's
-    start) drifts the residual off it (a block grasp: prior alone 64/64, after 30k PPO steps 4/64), while a
-    prior that fails needs that sigma to find anything (a lemon grasp: 2/64 -> 36/64)."""
-    if prior_success is None or drop <= 0.0:
+    Why (``docs/rl.md``, "Exploration noise on a working prior"): PPO's clipped update moves the action mean by
+    about the exploration sigma, so on a prior that works in every world a sigma of 0.37 (the default) drifts the
+    residual off it (a block grasp, prior alone 64/64: 4/64 and 34/64 after 30k PPO steps with two seeds; at
+    sigma 0.14: 64/64 and 63/64), while a prior that works in 3 of 4 worlds still gains from exploring
+    (a block grasp at 0.77: 0.81 / 0.98 at sigma 0.37, 0.80 / 0.78 at 0.17)."""
+    if prior_success is None or drop <= 0.0 or not 0.0 <= start < 1.0:
         return cfg
-    p = min(max(float(prior_success), 0.0), 1.0)
-    return replace(cfg, log_std_init=cfg.log_std_init - drop * p)
+    ramp = min(max((float(prior_success) - start) / (1.0 - start), 0.0), 1.0)
+    return replace(cfg, log_std_init=cfg.log_std_init - drop * ramp) if ramp > 0.0 else cfg
 
 
 def train_stage(stage: StageEnv, stage_dir: str | Path, *, timesteps: int, cfg: PPOConfig | None = None,

@@ -74,7 +74,7 @@ def train_stages(runner: TaskRunner) -> dict[str, Any]:
                 base = rollout_stage(runner.stage_env(k, pool_in, fns), pool_in, policy=zero_policy(env.action_dim))
                 extra_steps += base.env_steps
                 row["prior_success_rate"] = round(base.success_rate, 4)
-                cfg = exploration_for_prior(cfg, base.success_rate, opts.explore_drop)
+                cfg = exploration_for_prior(cfg, base.success_rate, opts.explore_drop, opts.explore_from)
                 row["log_std_init"] = round(cfg.log_std_init, 4)
                 env = runner.stage_env(k, pool, fns)  # the training env (the rollout above reset the shared sim)
             runner.log(f"{tag}: PPO for {steps_per_stage} env steps on {runner.sim.num_envs} worlds "
