@@ -127,3 +127,111 @@ def test_the_carry_lift_ignores_the_destination_and_the_carry_does_not():
     # the ur10e_shadow forearm rests on the book beside the block: its lift started "in collision" (move 1/16)
     assert lift.ignore_objects == ["block", "book"]
     assert carry.ignore_objects == ["block"]
+
+
+# ------------------------------------------------------------------------------------------------ store
+
+
+@pytest.fixture(scope="module")
+def store_sim():
+    from dexforge.scene.config import SceneConfig
+    from dexforge.sim import BatchSim
+
+    cfg = SceneConfig(robot={"name": "ur10e_shadow"}, objects=[
+        {"name": "drawer", "asset": "articulated/drawer", "pos": [0.25, -0.3, 0.0], "quat": [0, 0, 0, 1],
+         "joint_state": {"drawer_slide": 0.15}},
+        {"name": "rubik_cube", "asset": "everyday/rubik_cube", "pos": [0.25, -0.3, 0.40]},  # above the chest
+        {"name": "block", "asset": "everyday/block", "pos": [0.05, 0.2, 0.0]}])
+    return BatchSim.from_scene(cfg, 1, nthread=1)
+
+
+def test_release_into_a_drawer_frees_the_arm_and_sets_down_on_the_first_surface_below(store_sim):
+    from dexforge.actions.release import SET_DOWN_CLEARANCE, support_drop
+    from dexforge.control import primitives as P
+
+    ctx = _ctx("articulated/drawer")
+    assert get_action("release").decompose(ctx)["control_joint"] == "both"
+    sim = store_sim
+    f = StageFacts(action="release", object="rubik_cube", dest="drawer")
+    prim = get_action("release").prior(sim, None, f, _init_q(sim), P.PrimitiveConfig())
+    assert isinstance(prim, P.SetDown) and prim.max_drop == pytest.approx(0.3)
+    # a straight ray down from the cube's bottom meets the chest's top (25 cm): the palm lowers the cube to
+    # SET_DOWN_CLEARANCE above it; the cube's own geoms are not hit
+    from dexforge.control.targets import geoms_aabb
+
+    bottom = geoms_aabb(sim.model, sim.world_data(0), sim.layout.objects["rubik_cube"].geom_ids)[0][2]
+    chest_top = geoms_aabb(sim.model, sim.world_data(0), sim.layout.objects["drawer"].geom_ids)[1][2]
+    assert chest_top == pytest.approx(0.25, abs=0.005)
+    assert support_drop("rubik_cube")(sim)[0] == pytest.approx(bottom - chest_top - SET_DOWN_CLEARANCE, abs=1e-3)
+
+
+def test_the_carry_into_a_drawer_lifts_to_the_target_height_then_runs_a_palm_line(store_sim):
+    from dexforge.actions._carry import INTO_DRAWER_STEPS, lift_goal
+    from dexforge.actions.goals import CARRY_LIFT
+    from dexforge.control.targets import resolve_target_pose
+
+    sim = store_sim
+    inside = {"object": "drawer", "inside": "drawer_slide", "open_q": 0.168, "anchor": "top",
+              "offset": [0.0, 0.0, 0.07], "approach": "top"}
+    rs = SimpleNamespace(name="06_move", facts=StageFacts(action="move", object="block", dest="drawer"),
+                         pregrasp=True, target=inside)
+    lift, carry = get_action("move").plan_segments(rs)
+    point, _ = resolve_target_pose(sim.scene, sim.world_data(0), inside)
+    pos, quat = lift_goal(sim, 0, rs)
+    # the block on the table, the target 7 cm over the 25 cm chest: the lift goes all the way up, then a slow
+    # horizontal Cartesian line (a planned carry swung the arm 1.8 m high and the cube crept out)
+    assert pos[2] - sim.palm_pos[0, 2] == pytest.approx(point[2] - sim.object_pos("block")[0, 2], abs=1e-9)
+    assert pos[:2] == pytest.approx(sim.palm_pos[0, :2]) and quat == pytest.approx(sim.palm_quat[0])
+    assert carry.cartesian and carry.cartesian_steps == INTO_DRAWER_STEPS
+    onto = SimpleNamespace(name="02_move", facts=StageFacts(action="move", object="block", dest="rubik_cube"),
+                           pregrasp=True, target={"object": "rubik_cube", "anchor": "top", "offset": [0, 0, 0.3]})
+    lift2, carry2 = get_action("move").plan_segments(onto)
+    assert lift_goal(sim, 0, onto)[0][2] - sim.palm_pos[0, 2] == pytest.approx(CARRY_LIFT)
+    assert not carry2.cartesian
+
+
+def test_store_marks_the_cube_approach_from_home_and_not_the_handle_approach():
+    from dexforge.tasks.instruction import expand_instruction
+    from dexforge.tasks.library import library_context
+
+    p = expand_instruction("store the rubik cube in the drawer", library_context(), seed=0)
+    assert [s["action"] for s in p["steps"]][4] == "approach"
+    from dexforge.tasks.configure import robot_context
+
+    info = OBJECTS.get("everyday/rubik_cube").info.as_prompt_dict()
+    ctx = StepContext(index=4, verb="approach", object="rubik_cube", target=None, text="approach the rubik cube",
+                      info=info, size=list(info["size_m"]), pos=[0.1, 0.0, 0.0], robot=robot_context("ur10e_shadow"),
+                      next_verb="grasp")
+    assert get_action("approach").decompose(ctx)["target"]["from_home"] is True
+    ctx.index = 0
+    assert "from_home" not in get_action("approach").decompose(ctx)["target"]
+
+
+def test_an_approach_far_from_home_plans_back_to_the_home_palm_pose_first(store_sim):
+    from dexforge.actions.approach import HOME_NEAR_M, home_goal
+    from dexforge.control.grasp_pose import home_palm_pose
+
+    sim = store_sim
+    sim.reset(seed=0)
+    tgt = {"object": "block", "anchor": "top", "offset": [0, 0, 0.1], "approach": "top"}
+    rs = SimpleNamespace(name="04_approach", facts=StageFacts(action="approach", object="block"), pregrasp=True,
+                         target={**tgt, "from_home": True})
+    assert [s.name for s in get_action("approach").plan_segments(rs)] == ["home", "standoff", "final_approach"]
+    rs0 = SimpleNamespace(name="00_approach", facts=rs.facts, pregrasp=True, target=tgt)  # a first step: no home
+    assert [s.name for s in get_action("approach").plan_segments(rs0)] == ["standoff", "final_approach"]
+    home_p, home_q = home_palm_pose(sim)
+    assert np.linalg.norm(sim.palm_pos[0] - home_p) < HOME_NEAR_M  # a reset is near home: the palm keeps its pose
+    pos, quat = home_goal(sim, 0)
+    assert pos == pytest.approx(sim.palm_pos[0]) and quat == pytest.approx(sim.palm_quat[0])
+    state = sim.get_state()
+    arm = np.asarray(sim.layout.groups["arm"])
+    sim.set_control_mode("both")
+    tg = sim.targets.copy()
+    tg[0, arm[0]] += 0.6  # the shoulder turns 0.6 rad: the palm ends far from home
+    for _ in range(60):
+        sim.set_joint_targets(tg)
+        sim.step()
+    assert np.linalg.norm(sim.palm_pos[0] - home_p) > HOME_NEAR_M
+    pos, quat = home_goal(sim, 0)
+    assert pos == pytest.approx(home_p) and abs(float(quat @ home_q)) == pytest.approx(1.0)
+    sim.set_state(state, np.arange(1))

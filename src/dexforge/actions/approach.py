@@ -1,7 +1,7 @@
 """approach: bring the palm to the stage's target pose (before a grasp: the grasp pose itself).
 
-Motion-planning by default (a palm far from home first plans back to its home pose, :func:`home_goal`; then a
-collision-checked plan to a stand-off ``STANDOFF`` m back along the palm normal, then a straight Cartesian line
+Motion-planning by default (an approach after other steps, target ``from_home``, first plans back to the home
+palm pose when it is far from it, :func:`home_goal`; then a collision-checked plan to a stand-off ``STANDOFF`` m back along the palm normal, then a straight Cartesian line
 into the grasp pose that may touch the object). As an RL prior the same plan
 runs per world (:class:`PlannedApproach`); the generic prior is the straight palm line alone.
 """
@@ -31,11 +31,14 @@ PRESS_CLEARANCE = 0.10
 TALL_RATIO = 1.5
 """A free object taller than this times its footprint is approached from the side."""
 HOME_NEAR_M = 0.05
-"""An approach whose palm starts farther than this (m) from its home pose (or :data:`HOME_NEAR_RAD` turned)
+"""An approach after other steps (target ``from_home``: the decomposer sets it on a free object's approach that is
+not the first step) whose palm starts farther than this (m) from its home pose (or :data:`HOME_NEAR_RAD` turned)
 first plans back to the home palm pose (segment ``home``): after the drawer was pulled and let go, the plan to
 the rubik cube's stand-off ended in an arm posture whose wrist_1 link hit the table on the final line down, 4 cm
-above the grasp pose (store on ``ur10e_shadow``: approach 0/16); from the home palm pose the same line reaches
-it. A palm near home keeps its pose (a one-waypoint plan: the arm holds)."""
+above the grasp pose (store on ``ur10e_shadow``: approach 0/16; with ``home`` 16/16 from those start states,
+but still 0/16 from the bench run's: the IK to the home palm pose keeps the arm's branch, and there the
+stand-off posture is again the one whose wrist_1 hits the table, docs/actions.md). A palm near home keeps its
+pose (a one-waypoint plan: the arm holds)."""
 HOME_NEAR_RAD = 0.3
 
 
@@ -100,10 +103,10 @@ class Approach(Action):
         if goal_kind(rs) == "grasp":
             tgt = grasp_target(rs)
             obj = rs.target.get("object")
-            return [PlanSegment(home_goal, [], "home"),
-                    PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt, standoff=STANDOFF), [], "standoff"),
-                    PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt), [str(obj)], "final_approach",
-                                cartesian=True)]
+            home = [PlanSegment(home_goal, [], "home")] if rs.target.get("from_home") else []
+            return home + [PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt, standoff=STANDOFF), [], "standoff"),
+                           PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt), [str(obj)], "final_approach",
+                                       cartesian=True)]
         return super().plan_segments(rs)
 
     def decompose(self, ctx: StepContext) -> dict:
@@ -127,6 +130,8 @@ class Approach(Action):
                             if tall else
                             {"object": ctx.object, "anchor": "top", "offset": [0.0, 0.0, TOP_CLEARANCE],
                              "approach": "top"})
+            if ctx.index > 0:  # after other steps (store: the drawer): back to the home palm pose first
+                st["target"]["from_home"] = True
             st["success"] = f"palm within 0.03 m and 15 degrees of the pre-grasp pose at the {ctx.word}"
         return st
 

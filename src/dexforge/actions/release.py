@@ -84,7 +84,7 @@ def support_drop(obj: str):
             pnt = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2] - 1e-3])
             gid = np.zeros(1, dtype=np.int32)
             dist = mujoco.mj_ray(sim.model, d, pnt, np.array([0.0, 0.0, -1.0]), None, 1, int(lay.body_id), gid)
-            out[w] = (dist - SET_DOWN_CLEARANCE) if dist >= 0 else 0.0
+            out[w] = (dist + 1e-3 - SET_DOWN_CLEARANCE) if dist >= 0 else 0.0  # the ray starts 1 mm under it
         return out
 
     return fn
