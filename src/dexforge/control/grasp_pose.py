@@ -31,6 +31,14 @@ fail the approach (0/8 in the bench)."""
 FREE_THUMB_SHIFT = 0.03
 """Free objects: metres the palm moves away from its thumb side (palm -x), so the thumb opposes the
 object's body instead of its edge (on the bottle: the thumb on the body, not on the shoulder)."""
+SIDE_UP_REACH = 0.1
+""":data:`FREE_REACH` of a side grasp turned thumb-up (LEAP: fingers horizontal, palm x along them). With 0.4 and
+the 3 cm thumb shift (both along palm x here) the open thumb tip stood 14 cm from the water bottle's axis and
+closed on nothing while the three fingers pushed the bottle over (pour on ``franka_leap``: grasp 0/16 prior
+alone); with 0.1 and :data:`SIDE_UP_THUMB_SHIFT` the bottle sits at the palm's base, the open thumb tip 4.4 cm
+from its axis (over its shoulder), and the chain approach / grasp / move / pour ran 16/16 (docs/actions.md)."""
+SIDE_UP_THUMB_SHIFT = -0.02
+""":data:`FREE_THUMB_SHIFT` of a side grasp turned thumb-up (metres along palm -x, the fingers' direction)."""
 FREE_GRASP = {"thumb_lead": 10, "still_joints": ("LFJ4",), "close_steps": 40, "thumb_closure": 0.65}
 """:class:`PrimitiveConfig` settings of free-object grasps (the priors apply them; door handles keep the
 all-at-once synergy that the cabinet chain was measured with). Measured on randomized worlds (1.5 cm / 0.15 rad
@@ -153,6 +161,7 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
                     break
         rot = pose_variant(rot, float(target.get("yaw", 0.0)), float(target.get("pitch", 0.0)))
     else:
+        turned = False
         if "quat" not in target and abs(rot[2, 2]) < 0.3 and abs((rot @ fdir)[2]) > 0.5:
             # side grasp whose fingers would point up or down (LEAP: fingers along the palm x axis): turn them
             # horizontal, around the standing object, with the thumb up (thumb down hit the table)
@@ -160,6 +169,7 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
             turns = [rot @ np.array([[np.cos(y), -np.sin(y), 0.0], [np.sin(y), np.cos(y), 0.0], [0.0, 0.0, 1.0]])
                      for y in (np.pi / 2, -np.pi / 2)]
             rot = max(turns, key=lambda r: float((r @ thumb)[2]))
+            turned = True
         size = 0.03
         if obj is not None and obj.geom_ids.size:
             from dexforge.control.targets import geoms_aabb
@@ -170,8 +180,8 @@ def grasp_pose(sim, world: int, target: dict, *, standoff: float = 0.0) -> tuple
             size = 0.5 * (b - a)
             centre = centre + (0.5 * (a + b) - centre @ rot[:, 2]) * rot[:, 2]  # centred along the normal
         depth = size + (FREE_GAP_TOP if abs(rot[2, 2]) > 0.7 else FREE_GAP)
-        reach = FREE_REACH * flen
-        shift = FREE_THUMB_SHIFT
+        reach = (SIDE_UP_REACH if turned else FREE_REACH) * flen
+        shift = SIDE_UP_THUMB_SHIFT if turned else FREE_THUMB_SHIFT
     grip = rot @ np.array([fdir[0] * reach, fdir[1] * reach, depth])
     pos = centre - grip - standoff * rot[:, 2]
     pos = pos - shift * rot[:, 0]

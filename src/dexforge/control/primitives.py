@@ -35,6 +35,8 @@ from dexforge.control.grasp_pose import (  # noqa: F401  (re-exported)
     FREE_MIN_PALM_Z,
     FREE_REACH,
     FREE_THUMB_SHIFT,
+    SIDE_UP_REACH,
+    SIDE_UP_THUMB_SHIFT,
     extent_along,
     finger_frame,
     grasp_pose,
