@@ -147,7 +147,7 @@ def _stage_rows(runner, k: int, prior: str, group: str, pools: tuple[np.ndarray,
     from dataclasses import replace
 
     from dexforge.learn.eval import rollout_stage, zero_policy
-    from dexforge.learn.train import StagePolicy, exploration_for_prior, train_stage
+    from dexforge.learn.train import StagePolicy, train_stage
     from dexforge.recipes.gendexhand import TrainOptions, mode_stages
 
     train_pool, eval_pool = pools
@@ -161,15 +161,11 @@ def _stage_rows(runner, k: int, prior: str, group: str, pools: tuple[np.ndarray,
         runner.stages[k] = replace(tuned_rs, control_mode=mode)
     m, rows = len(eval_pool), []
     try:
-        p_ok, p_fail, cfg, p_train = None, {}, opts.ppo, None
+        p_ok, p_fail = None, {}
         if prior != "none":
             env = runner.stage_env(k, eval_pool)
             base = rollout_stage(env, eval_pool, policy=zero_policy(env.action_dim))
             p_ok, p_fail = int(base.success.sum()), _failures(env, base)
-            # as `dexforge train`: the prior alone on the training starts sets the exploration noise
-            p_train = rollout_stage(runner.stage_env(k, train_pool), train_pool,
-                                    policy=zero_policy(env.action_dim)).success_rate
-            cfg = exploration_for_prior(opts.ppo, p_train, opts.explore_drop, opts.explore_from)
         oracle = {}
         if a.oracle and prior == "generic":
             scales = [tuple(float(x) for x in g.split(",")) for g in a.oracle.split(";") if g.strip()]
@@ -187,7 +183,7 @@ def _stage_rows(runner, k: int, prior: str, group: str, pools: tuple[np.ndarray,
             t1 = time.perf_counter()
             sdir = Path(a.work) / "runs" / f"{a.task}_{k}_{prior}_{a.set.index(group)}_{budget}"
             shutil.rmtree(sdir, ignore_errors=True)
-            res = train_stage(runner.stage_env(k, train_pool), sdir, timesteps=budget, cfg=cfg,
+            res = train_stage(runner.stage_env(k, train_pool), sdir, timesteps=budget, cfg=opts.ppo,
                               seed=a.seed + k, progress=False)
             t_train = time.perf_counter() - t1
             env, mags = runner.stage_env(k, eval_pool), []
@@ -200,8 +196,7 @@ def _stage_rows(runner, k: int, prior: str, group: str, pools: tuple[np.ndarray,
                    "prior_alone_count": None if p_ok is None else f"{p_ok}/{m}", "prior_failures": p_fail,
                    "after_ppo": round(ok / m, 4), "after_ppo_count": f"{ok}/{m}",
                    "delta": None if p_ok is None else round((ok - p_ok) / m, 4), **oracle,
-                   "prior_alone_train": None if p_train is None else round(p_train, 4),
-                   "log_std_init": round(cfg.log_std_init, 4),
+                   "rolled_back_to": int(res.best["env_steps"]) if res.best and res.best["use_best"] else None,
                    "env_steps": res.timesteps, "failures": _failures(env, ro),
                    "residual_abs_mean": round(float(np.mean(mags)), 4) if mags else None,
                    "train_success_first_last": [h.get("rollout/success_rate") for h in (hist[:1] + hist[-1:])]

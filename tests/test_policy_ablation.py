@@ -30,9 +30,6 @@ def test_prior_ablation_rows_on_a_tiny_budget(tmp_path):
         assert r["delta"] == pytest.approx(r["after_ppo"] - r["prior_alone"])
     # PPO alone: no prior to compare with, the stage keeps its decomposed control mode
     assert none["prior_alone"] is None and none["delta"] is None and none["control_mode"] == "hand"
-    assert none["prior_alone_train"] is None and none["log_std_init"] == -1.0  # no prior: the default noise
-    # as `dexforge train`: the prior alone on the training starts (2/2 here) lowers the exploration noise
-    assert tuned["prior_alone_train"] == 1.0 and tuned["log_std_init"] == pytest.approx(-2.0)
     # a door-handle grasp has no per-task constants: the generic prior is the tuned one, so the residual that
     # turns one into the other is zero and reproduces the same successes
     assert generic["prior_alone"] == tuned["prior_alone"] == 1.0

@@ -51,12 +51,6 @@ def test_cabinet_chain_succeeds_from_primitive_priors(cabinet_task):
     assert r.sim.control.action_type == "delta"
     m = r.train()
     assert [s["pool_successes"] for s in m["stages"]] == [2, 2, 2], m["stages"]
-    from dexforge.learn.ppo import PPOConfig
-    from dexforge.learn.train import exploration_for_prior
-
-    for s in m["stages"][1:]:  # the RL stages: the prior alone was measured first and set the exploration noise
-        want = exploration_for_prior(PPOConfig(), s["prior_success_rate"], 1.0, 0.8).log_std_init
-        assert s["method"] == "RL" and abs(s["log_std_init"] - want) < 1e-4, s
     # the approach stage's success target is the grasp pose (fingers around the handle), reached by the plan
     ev = r.evaluate(2)
     assert ev["success_rate"] > 0, ev

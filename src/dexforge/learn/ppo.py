@@ -32,6 +32,7 @@ from typing import Any
 import torch
 
 from dexforge.errors import ConfigError
+from dexforge.learn.best_iterate import BestIterate
 from dexforge.learn.cpu_speed import UpdateThreads, swap_tanh
 from dexforge.learn.vec_task import VecTask
 from dexforge.utils.io import atomic_write_json
@@ -88,6 +89,16 @@ class PPOConfig:
     threads: int = 1
     """``torch.set_num_threads`` during the rollout (0: leave torch's setting). On the shared 2-core CPU 1 is
     best: the policy's forward pass is small and the sim threads need the cores."""
+    keep_best: bool = False
+    """Roll a collapsed run back (:mod:`dexforge.learn.best_iterate`): keep the iterate with the best training
+    success over ``best_window`` iterations, and make it the run's policy when the final window's success has
+    fallen ``rollback_drop`` or more below it. ``train_stage`` turns it on: on working priors the training
+    success of a residual stage stayed at 0.8-1.0 for 20k steps and then fell to 0 within a few iterations
+    (``docs/rl.md``)."""
+    best_window: int = 5
+    """Iterations in the ``keep_best`` success window."""
+    rollback_drop: float = 0.2
+    """``keep_best``: fall of the final window's success below the best one's that rolls the run back."""
     update_threads: int = 0
     """``torch`` threads of each update (the sim is idle then). 0: timed and chosen between 1 and the CPU count
     while training (:class:`~dexforge.learn.cpu_speed.UpdateThreads`; the weights do not depend on it)."""
@@ -119,6 +130,9 @@ class TrainResult:
     """Wall time of this call's training loop (s)."""
     history: list[dict[str, float]]
     """Per iteration: ``env_steps``, ``reward/<term>``, ``reward/total``, ``rollout/success_rate``, ``sps``."""
+    best: dict[str, float] | None = None
+    """``keep_best``: the best iterate's env steps and windowed training success, the final window's, and
+    ``use_best`` (whether the run was rolled back to it); None: off or no window with enough episodes."""
 
 
 def rsl_config(cfg: PPOConfig, num_envs: int) -> dict[str, Any]:
@@ -233,6 +247,10 @@ def train(task: VecTask, cfg: PPOConfig | None, out_dir: str | Path, *, total_en
                 prev = json.loads((out / "training.json").read_text())
                 history, seconds_before = list(prev.get("history", [])), float(prev.get("seconds", 0.0))
         start = done
+        best_path = out / f"best_{checkpoint_name}"
+        if start == 0:
+            best_path.unlink(missing_ok=True)  # a fresh run: no stale best iterate from an earlier one
+        best = BestIterate(cfg.keep_best, cfg.best_window, cfg.rollback_drop, best_path, history)
         meta = {"num_obs": task.num_obs, "num_actions": task.num_actions, "ppo": cfg.to_dict()}
         per_iter = cfg.n_steps * task.num_envs
         writer = _writer(out / "tb")
@@ -270,30 +288,32 @@ def train(task: VecTask, cfg: PPOConfig | None, out_dir: str | Path, *, total_en
                 for k, v in stats.items():
                     writer.add_scalar(k, v, done)
             bar.update(done, row)
+            best.update(row, lambda path, d=done, i=it: _save(path, alg, env, d, i, meta))
             if on_iteration is not None:
                 on_iteration(row)
             if cfg.checkpoint_every and done - last_ckpt >= cfg.checkpoint_every and done < total_env_steps:
                 _save(out / checkpoint_name, alg, env, done, it, meta)
-                _write_summary(out, task, cfg, seed, done, seconds_before + time.perf_counter() - t0, history)
+                _write_summary(out, task, cfg, seed, done, seconds_before + time.perf_counter() - t0, history,
+                               best.summary())
                 last_ckpt = done
         seconds = time.perf_counter() - t0
         bar.close()
         if writer is not None:
             writer.close()
         _save(out / checkpoint_name, alg, env, done, it, meta)
-        _write_summary(out, task, cfg, seed, done, seconds_before + seconds, history)
-        return TrainResult(done, done - start, seconds, history)
+        _write_summary(out, task, cfg, seed, done, seconds_before + seconds, history, best.summary())
+        return TrainResult(done, done - start, seconds, history, best.summary())
     finally:
         torch.set_num_threads(old_threads)
 
 
 def _write_summary(out: Path, task: VecTask, cfg: PPOConfig, seed: int, done: int, seconds: float,
-                   history: list[dict[str, float]]) -> None:
+                   history: list[dict[str, float]], best: dict[str, float] | None = None) -> None:
     """``training.json`` (atomic), written with every checkpoint so a killed run resumes with its history."""
     atomic_write_json(out / "training.json", {
         "env_steps": done, "seconds": seconds, "ppo": cfg.to_dict(), "seed": seed, "num_envs": task.num_envs,
         "num_obs": task.num_obs, "num_actions": task.num_actions, "max_episode_length": task.max_episode_length,
-        "history": history})
+        "best": best, "history": history})
 
 
 def _writer(path: Path):
@@ -314,9 +334,17 @@ def _save(path: Path, alg, env, done: int, it: int, meta: dict) -> None:
     tmp.replace(path)
 
 
-def load_policy(out_dir: str | Path, *, deterministic: bool = True,
-                checkpoint_name: str = CHECKPOINT) -> Callable[[torch.Tensor], torch.Tensor]:
-    """The trained policy of ``out_dir``: ``obs [N, O]`` (tensor or array) -> actions [N, A] in [-1, 1]."""
+def load_policy(out_dir: str | Path, *, deterministic: bool = True, checkpoint_name: str = CHECKPOINT,
+                best: bool = False) -> Callable[[torch.Tensor], torch.Tensor]:
+    """The trained policy of ``out_dir``: ``obs [N, O]`` (tensor or array) -> actions [N, A] in [-1, 1].
+
+    ``best``: the ``keep_best`` iterate where the run was rolled back to it (``training.json`` ``best.use_best``),
+    else the last."""
+    if best and (Path(out_dir) / f"best_{checkpoint_name}").is_file():
+        meta = Path(out_dir) / "training.json"
+        info = json.loads(meta.read_text()).get("best") if meta.is_file() else None
+        if info and info.get("use_best"):
+            checkpoint_name = f"best_{checkpoint_name}"
     from tensordict import TensorDict
 
     from dexforge.errors import require

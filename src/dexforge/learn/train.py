@@ -35,24 +35,9 @@ class StageTrainResult:
     """Wall time of this call (s)."""
     history: list[dict[str, float]]
     """Per PPO iteration: ``reward/<term>`` means, ``rollout/success_rate``, ``timesteps``."""
-
-
-def exploration_for_prior(cfg: PPOConfig, prior_success: float | None, drop: float,
-                          start: float = 0.8) -> PPOConfig:
-    """``cfg`` with the initial log-std of a residual policy lowered by up to ``drop`` when its prior alone
-    already works: by ``drop * (p - start) / (1 - start)`` for a measured prior success ``p`` above ``start``
-    (``p`` = 1: the whole ``drop``), unchanged at or below ``start`` and without a prior (``prior_success``
-    None).
-
-    Why (``docs/rl.md``, "Exploration noise on a working prior"): PPO's clipped update moves the action mean by
-    about the exploration sigma, so on a prior that works in every world a sigma of 0.37 (the default) drifts the
-    residual off it (a block grasp, prior alone 64/64: 4/64 and 34/64 after 30k PPO steps with two seeds; at
-    sigma 0.14: 64/64 and 63/64), while a prior that works in 3 of 4 worlds still gains from exploring
-    (a block grasp at 0.77: 0.81 / 0.98 at sigma 0.37, 0.80 / 0.78 at 0.17)."""
-    if prior_success is None or drop <= 0.0 or not 0.0 <= start < 1.0:
-        return cfg
-    ramp = min(max((float(prior_success) - start) / (1.0 - start), 0.0), 1.0)
-    return replace(cfg, log_std_init=cfg.log_std_init - drop * ramp) if ramp > 0.0 else cfg
+    best: dict[str, float] | None = None
+    """The iterate the stage policy uses (``PPOConfig.keep_best``): env steps, windowed training success; None:
+    the last (no window with 8 finished episodes)."""
 
 
 def train_stage(stage: StageEnv, stage_dir: str | Path, *, timesteps: int, cfg: PPOConfig | None = None,
@@ -68,13 +53,14 @@ def train_stage(stage: StageEnv, stage_dir: str | Path, *, timesteps: int, cfg: 
     cfg = cfg or PPOConfig()
     if getattr(stage, "prior", None) is not None and not cfg.zero_init_actor:
         cfg = replace(cfg, zero_init_actor=True)  # the untrained residual policy is the prior itself
+    cfg = replace(cfg, keep_best=True)  # the stage policy is the iterate with the best training success
     if checkpoint_every:
         cfg = replace(cfg, checkpoint_every=checkpoint_every)
     res = train(StageTask(stage), cfg, stage_dir, total_env_steps=timesteps, seed=seed, resume=resume,
                 progress=progress, checkpoint_name=STAGE_CHECKPOINT)
     for h in res.history:
         h.setdefault("timesteps", h["env_steps"])
-    return StageTrainResult(res.env_steps, res.new_env_steps, res.seconds, res.history)
+    return StageTrainResult(res.env_steps, res.new_env_steps, res.seconds, res.history, res.best)
 
 
 def has_policy(stage_dir: str | Path) -> bool:
@@ -89,7 +75,8 @@ class StagePolicy:
         stage_dir = Path(stage_dir)
         if not has_policy(stage_dir):
             raise ConfigError(f"no trained model in {stage_dir} (run `dexforge train` first)", "stage_dir")
-        self._policy = load_policy(stage_dir, deterministic=deterministic, checkpoint_name=STAGE_CHECKPOINT)
+        self._policy = load_policy(stage_dir, deterministic=deterministic, checkpoint_name=STAGE_CHECKPOINT,
+                                   best=True)
         self.deterministic = deterministic
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:

@@ -81,13 +81,6 @@ class TrainOptions:
     stage_steps: int = STAGE_STEPS
     """Control steps of one stage episode (``no_subgoal``: twice this for the whole task); small values are for
     smoke tests."""
-    explore_drop: float = 1.0
-    """RL stages with a prior: how far the PPO policy's initial log-std (``ppo.log_std_init``) is lowered when the
-    prior alone, measured on the stage's start worlds before training, already works: by ``explore_drop`` at
-    success 1.0, linearly less down to ``explore_from`` (sigma 0.37 -> 0.14 at 1.0). 0 turns it off
-    (:func:`dexforge.learn.train.exploration_for_prior`)."""
-    explore_from: float = 0.8
-    """Prior success at and below which the exploration noise stays ``ppo.log_std_init``."""
     plan_reuse: bool = True
     """Motion-planning stages shift a stored plan onto a randomized world whose start and goal are close
     (:mod:`dexforge.learn.plan_reuse`, collision-checked) instead of planning every world from scratch."""

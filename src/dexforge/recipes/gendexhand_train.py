@@ -46,7 +46,7 @@ def train_stages(runner: TaskRunner) -> dict[str, Any]:
     """Every stage of ``runner`` in order; raises :class:`~dexforge.recipes.gendexhand.StageFailedError` (after
     writing ``metrics.json``) when a stage's pool succeeds in no world."""
     from dexforge.learn.eval import rollout_stage, zero_policy
-    from dexforge.learn.train import StagePolicy, exploration_for_prior, train_stage
+    from dexforge.learn.train import StagePolicy, train_stage
 
     opts = runner.opts
     t0 = time.perf_counter()
@@ -67,23 +67,24 @@ def train_stages(runner: TaskRunner) -> dict[str, Any]:
         m = max(opts.pool_episodes, 1)
         pool_in = runner._reset_pool(m) if pool is None else pool[np.arange(m) % len(pool)]
         if rs.method == "RL":
-            cfg = opts.ppo
             if opts.prior != "none":
-                # measured first: it sets the exploration noise (a working prior is fine-tuned, not explored off)
                 runner.log(f"{tag}: prior alone (zero residual) on {m} start worlds")
                 base = rollout_stage(runner.stage_env(k, pool_in, fns), pool_in, policy=zero_policy(env.action_dim))
                 extra_steps += base.env_steps
                 row["prior_success_rate"] = round(base.success_rate, 4)
-                cfg = exploration_for_prior(cfg, base.success_rate, opts.explore_drop, opts.explore_from)
-                row["log_std_init"] = round(cfg.log_std_init, 4)
                 env = runner.stage_env(k, pool, fns)  # the training env (the rollout above reset the shared sim)
             runner.log(f"{tag}: PPO for {steps_per_stage} env steps on {runner.sim.num_envs} worlds "
-                       f"(prior: {opts.prior}, exploration sigma {np.exp(cfg.log_std_init):.2f})")
-            res = train_stage(env, sdir, timesteps=steps_per_stage, cfg=cfg, resume=opts.resume,
+                       f"(prior: {opts.prior})")
+            res = train_stage(env, sdir, timesteps=steps_per_stage, cfg=opts.ppo, resume=opts.resume,
                               seed=opts.seed + k, progress=opts.progress,
                               checkpoint_every=max(steps_per_stage // 4, 1))
             train_steps = res.new_timesteps
             row.update(timesteps=res.timesteps, train_seconds=round(res.seconds, 1))
+            if res.best is not None and res.best["use_best"]:
+                row["policy_env_steps"] = int(res.best["env_steps"])  # the iterate evaluated and chained
+                runner.log(f"{tag}: training success fell from {res.best['success_rate']:.2f} to "
+                           f"{res.best['final_success_rate']}: the policy is the iterate at "
+                           f"{row['policy_env_steps']} env steps")
         env = runner.stage_env(k, pool_in, fns)
         if rs.method == "RL":
             runner.log(f"{tag}: trained policy on the same {m} start worlds")
