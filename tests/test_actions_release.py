@@ -207,31 +207,43 @@ def test_store_marks_the_cube_approach_from_home_and_not_the_handle_approach():
     assert "from_home" not in get_action("approach").decompose(ctx)["target"]
 
 
-def test_an_approach_far_from_home_plans_back_to_the_home_palm_pose_first(store_sim):
-    from dexforge.actions.approach import HOME_NEAR_M, home_goal
-    from dexforge.control.grasp_pose import home_palm_pose
+def test_an_approach_after_other_steps_rises_then_walks_the_arm_back_to_its_home_joints(store_sim):
+    from dexforge.actions.approach import CLEAR_RISE, HOME_STEPS, clear_goal, home_goal
 
     sim = store_sim
     sim.reset(seed=0)
     tgt = {"object": "block", "anchor": "top", "offset": [0, 0, 0.1], "approach": "top"}
     rs = SimpleNamespace(name="04_approach", facts=StageFacts(action="approach", object="block"), pregrasp=True,
                          target={**tgt, "from_home": True})
-    assert [s.name for s in get_action("approach").plan_segments(rs)] == ["home", "standoff", "final_approach"]
+    names = [s.name for s in get_action("approach").plan_segments(rs)]
+    assert names == ["clear"] + [f"home{k}" for k in range(1, HOME_STEPS + 1)] + ["standoff", "final_approach"]
     rs0 = SimpleNamespace(name="00_approach", facts=rs.facts, pregrasp=True, target=tgt)  # a first step: no home
     assert [s.name for s in get_action("approach").plan_segments(rs0)] == ["standoff", "final_approach"]
-    home_p, home_q = home_palm_pose(sim)
-    assert np.linalg.norm(sim.palm_pos[0] - home_p) < HOME_NEAR_M  # a reset is near home: the palm keeps its pose
-    pos, quat = home_goal(sim, 0)
-    assert pos == pytest.approx(sim.palm_pos[0]) and quat == pytest.approx(sim.palm_quat[0])
-    state = sim.get_state()
-    arm = np.asarray(sim.layout.groups["arm"])
+    pos, quat = clear_goal(sim, 0)
+    assert pos == pytest.approx(sim.palm_pos[0] + np.array([0.0, 0.0, CLEAR_RISE]))
+    assert quat == pytest.approx(sim.palm_quat[0])
+    # move the arm away from home, then: the last home segment's goal is the palm pose at the home joints, the
+    # first one's the palm pose 1/HOME_STEPS of the way there (forward kinematics of those joints)
     sim.set_control_mode("both")
+    arm = np.asarray(sim.layout.groups["arm"])
     tg = sim.targets.copy()
-    tg[0, arm[0]] += 0.6  # the shoulder turns 0.6 rad: the palm ends far from home
+    tg[0, arm[0]] += 0.6
     for _ in range(60):
         sim.set_joint_targets(tg)
         sim.step()
-    assert np.linalg.norm(sim.palm_pos[0] - home_p) > HOME_NEAR_M
-    pos, quat = home_goal(sim, 0)
-    assert pos == pytest.approx(home_p) and abs(float(quat @ home_q)) == pytest.approx(1.0)
-    sim.set_state(state, np.arange(1))
+    import mujoco
+
+    lay = sim.layout
+    adr = lay.qpos_adr[arm]
+    home_q, now_q = lay.init_qpos[adr], sim.world_data(0).qpos[adr].copy()
+    assert np.abs(now_q - home_q).max() > 0.5
+
+    def palm_at(q):
+        d = sim.world_data(0)
+        d.qpos[adr] = q
+        mujoco.mj_kinematics(sim.model, d)
+        return d.site_xpos[lay.palm_site_id].copy()
+
+    assert home_goal(HOME_STEPS)(sim, 0)[0] == pytest.approx(palm_at(home_q), abs=1e-9)
+    assert home_goal(1)(sim, 0)[0] == pytest.approx(palm_at(now_q + (home_q - now_q) / HOME_STEPS), abs=1e-9)
+    assert np.linalg.norm(home_goal(HOME_STEPS)(sim, 0)[0] - sim.palm_pos[0]) > 0.1

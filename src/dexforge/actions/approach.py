@@ -1,7 +1,7 @@
 """approach: bring the palm to the stage's target pose (before a grasp: the grasp pose itself).
 
-Motion-planning by default (an approach after other steps, target ``from_home``, first plans back to the home
-palm pose when it is far from it, :func:`home_goal`; then a collision-checked plan to a stand-off ``STANDOFF`` m back along the palm normal, then a straight Cartesian line
+Motion-planning by default (an approach after other steps, target ``from_home``, first plans the arm back to
+its home joints, :func:`home_goal`; then a collision-checked plan to a stand-off ``STANDOFF`` m back along the palm normal, then a straight Cartesian line
 into the grasp pose that may touch the object). As an RL prior the same plan
 runs per world (:class:`PlannedApproach`); the generic prior is the straight palm line alone.
 """
@@ -30,28 +30,48 @@ PRESS_CLEARANCE = 0.10
 """Metres above a button's activation site of the approach before a press (palm down; no grasp first)."""
 TALL_RATIO = 1.5
 """A free object taller than this times its footprint is approached from the side."""
-HOME_NEAR_M = 0.05
+HOME_STEPS = 5
 """An approach after other steps (target ``from_home``: the decomposer sets it on a free object's approach that is
-not the first step) whose palm starts farther than this (m) from its home pose (or :data:`HOME_NEAR_RAD` turned)
-first plans back to the home palm pose (segment ``home``): after the drawer was pulled and let go, the plan to
-the rubik cube's stand-off ended in an arm posture whose wrist_1 link hit the table on the final line down, 4 cm
-above the grasp pose (store on ``ur10e_shadow``: approach 0/16; with ``home`` 16/16 from those start states,
-but still 0/16 from the bench run's: the IK to the home palm pose keeps the arm's branch, and there the
-stand-off posture is again the one whose wrist_1 hits the table, docs/actions.md). A palm near home keeps its
-pose (a one-waypoint plan: the arm holds)."""
-HOME_NEAR_RAD = 0.3
+not the first step) first brings the arm back to its home joint configuration in this many planned segments
+(:func:`home_goal`). The segments' goals are palm poses; each is the palm pose of the next point on the
+joint-space line to home, close enough to the current configuration that the IK (seeded there) lands on it.
+Why: after the drawer was pulled and let go, the IK to the rubik cube's stand-off returned a configuration
+(elbow flipped, shoulder turned ~3.5 rad) whose wrist_1 link hit the table on the final line down, 4 cm above
+the grasp pose (store on ``ur10e_shadow``: approach 0/16 from the bench run's start states); one segment to the
+home palm pose kept the arm's branch (16/16 from one set of start states, 0/16 from the bench's)."""
 
 
-def home_goal(sim, w: int) -> tuple[np.ndarray, np.ndarray]:
-    """Goal of the ``home`` segment in world ``w``: the home palm pose, or the current one when near it."""
-    from dexforge.control.grasp_pose import home_palm_pose
+CLEAR_RISE = 0.15
+"""Metres the palm rises straight up before the arm goes home (segment ``clear``): the joint-space line home from
+the let-go drawer handle passed the fingers through the drawer (home segment IK ``collides``, 12/16)."""
 
-    pos, quat = home_palm_pose(sim)
-    cur_p, cur_q = sim.palm_pos[w].copy(), sim.palm_quat[w].copy()
-    turn = 2 * math.acos(min(1.0, abs(float(quat @ cur_q))))
-    if np.linalg.norm(cur_p - pos) <= HOME_NEAR_M and turn <= HOME_NEAR_RAD:
-        return cur_p, cur_q
-    return pos, quat
+
+def clear_goal(sim, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """Goal of the ``clear`` segment: the palm :data:`CLEAR_RISE` straight up, same orientation."""
+    return sim.palm_pos[w] + np.array([0.0, 0.0, CLEAR_RISE]), sim.palm_quat[w].copy()
+
+
+def home_goal(k: int, steps: int = HOME_STEPS):
+    """Goal of home segment ``k`` (1-based, of ``steps``): ``(sim, w) -> (pos [3], quat [4])``, the palm pose at
+    the configuration ``1 / (steps - k + 1)`` of the way from the arm's current joints to its home joints
+    (segment ``steps``: home itself)."""
+
+    def goal(sim, w: int) -> tuple[np.ndarray, np.ndarray]:
+        import mujoco
+
+        lay = sim.layout
+        arm = np.asarray(lay.groups["arm"], dtype=np.int64)
+        d = sim.world_data(w)
+        adr = lay.qpos_adr[arm]
+        home = lay.init_qpos[adr]
+        q = d.qpos[adr].copy()
+        d.qpos[adr] = q + (home - q) / float(steps - k + 1)
+        mujoco.mj_kinematics(sim.model, d)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, d.site_xmat[lay.palm_site_id])
+        return d.site_xpos[lay.palm_site_id].copy(), quat / np.linalg.norm(quat)
+
+    return goal
 
 
 @register
@@ -103,7 +123,9 @@ class Approach(Action):
         if goal_kind(rs) == "grasp":
             tgt = grasp_target(rs)
             obj = rs.target.get("object")
-            home = [PlanSegment(home_goal, [], "home")] if rs.target.get("from_home") else []
+            home = ([PlanSegment(clear_goal, [], "clear")]
+                    + [PlanSegment(home_goal(k), [], f"home{k}") for k in range(1, HOME_STEPS + 1)]
+                    if rs.target.get("from_home") else [])
             return home + [PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt, standoff=STANDOFF), [], "standoff"),
                            PlanSegment(lambda sim, w: P.grasp_pose(sim, w, tgt), [str(obj)], "final_approach",
                                        cartesian=True)]
