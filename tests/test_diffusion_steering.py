@@ -230,3 +230,79 @@ def test_v_prediction_trains_and_every_parametrization_recovers_x0(bundle, relea
     for pred, out in targets.items():
         p.prediction = pred
         assert torch.allclose(p.x0_estimate(out, xt, ab), x0, atol=1e-5), pred
+
+
+def test_contact_features_scale_the_handle_placement_and_reach_the_net(bundle, released):
+    from dexforge.diffusion.train import contact_features, fit_contact_features
+
+    ds, _ = released
+    st = fit_contact_features("door", ds.states[:, 0])
+    assert st["idx"] == [32, 33, 34]  # the handle's xyz in the door state
+    f = contact_features(st, torch.as_tensor(ds.states[:, 0], dtype=torch.float32))  # [N, 3]
+    assert torch.allclose(f.mean(0), torch.zeros(3), atol=1e-4)  # centred on the demos' placements
+    assert torch.all((f.std(0, unbiased=False) - 1).abs() < 1e-3)  # unit spread over them
+    far = torch.as_tensor(ds.states[0, 0], dtype=torch.float32).clone()
+    far[32:35] += 1.0  # a metre off: clipped
+    assert torch.all(contact_features(st, far) == 4.0)
+    assert fit_contact_features("pen", np.zeros((3, 10))) is None
+    assert contact_features(None, far).shape == (0,)
+    # the trained bundle carries the stats and the joint net's condition is s_0 (35) + the placement (3)
+    assert bundle["contact_stats"]["idx"] == [32, 33, 34]
+    p = Planner(bundle, "ours", cfg=PlanConfig(steps=2, samples=1))
+    assert p.net.cond_dim == 35 + 3
+    seen = []
+    net = p.net
+    p.net = lambda x, t, c: (seen.append(c.clone()), net(x, t, c))[1]
+    s = ds.states[0, 0].copy()
+    p.plan(s, get_task("door-open-30"), generator=torch.Generator().manual_seed(0))
+    s[33] += 0.03  # the same start with the handle 3 cm further: only the placement features change much
+    p.plan(s, get_task("door-open-30"), generator=torch.Generator().manual_seed(0))
+    d = (seen[-1] - seen[0])[0]  # [38]
+    assert d[35:].abs().max() > 3 * d[:35].abs().max() > 0
+
+
+def test_goal_conditioned_joint_model_plans_with_cfg_on_the_goal(released):
+    ds, _ = released
+    cfg = TrainConfig(horizon=8, dim=16, mults=(1, 2), diffusion_steps=20, steps=5, dyn_steps=5, batch=16,
+                      methods=("joint",), threads=1, joint_goal_cond=True, lr_final=0.1)
+    b = train_all(ds, cfg, log=lambda m: None)
+    p = Planner(b, "ours", cfg=PlanConfig(steps=2, samples=1, guide_scale=0.0))
+    assert p.joint_goal_cond and p.net.cond_dim == 35 + 3 + 2  # s_0, handle placement, (goal difference, keep)
+    seen = []
+    net = p.net
+    p.net = lambda x, t, c: (seen.append(c.clone()), net(x, t, c))[1]
+    s0 = ds.states[0, 50]
+    acts, states = p.plan(s0, get_task("door-open-30"), generator=torch.Generator().manual_seed(0))
+    assert acts.shape == (8, ds.action_dim) and np.allclose(states[0], s0, atol=1e-4)
+    cond, uncond = seen[0][0], seen[1][0]  # CFG: the conditional and the unconditional call per step
+    assert cond[-1] == 1 and uncond[-1] == 0 and uncond[-2] == 0
+    assert cond[-2] == pytest.approx(np.radians(30) - s0[28], abs=1e-5)  # goal minus the current hinge
+
+
+def test_lr_schedule_warms_up_then_decays_to_lr_final():
+    from dexforge.diffusion.train import lr_factor
+
+    c = TrainConfig(steps=1000, warmup=100, lr_final=0.05)
+    assert lr_factor(0, c) == pytest.approx(0.01) and lr_factor(99, c) == pytest.approx(1.0)
+    assert lr_factor(100, c) == pytest.approx(1.0) and lr_factor(550, c) == pytest.approx(0.525)
+    assert lr_factor(1000, c) == pytest.approx(0.05) and lr_factor(5000, c) == pytest.approx(0.05)
+    assert lr_factor(700, TrainConfig(steps=1000, warmup=100, lr_final=1.0)) == 1.0  # lr_final 1: constant
+
+
+def test_plan_config_replan_sets_the_executed_actions_per_plan(bundle):
+    from dataclasses import replace
+
+    from dexforge.diffusion.evaluate import evaluate
+
+    task = replace(get_task("door-open-30"), episode_steps=8)
+    for replan, plans in ((0, 2), (2, 4), (4, 2)):  # 0: the task's 8, capped at H - 1 = 7: 7 + 1 steps
+        p = Planner(bundle, "ours", cfg=PlanConfig(steps=1, samples=1, replan=replan))
+        calls: list = []
+
+        def counted(*a, _orig=p.plan, _calls=calls, **k):
+            _calls.append(1)
+            return _orig(*a, **k)
+
+        p.plan = counted
+        r = evaluate(p, task, seeds=1)
+        assert r["steps"] == 8 and len(calls) == plans

@@ -64,15 +64,19 @@ class DoorBenchConfig:
     """Episode length override (0: the tasks' 200 steps; only for smoke tests)."""
     horizon: int = 16
     """Planning horizon H of the trained models."""
+    train: dict = field(default_factory=dict)
+    """Overrides of :class:`train.TrainConfig` (e.g. ``{"joint_goal_cond": True}``); part of the training key."""
     plan: dict = field(default_factory=dict)
     """Overrides of :class:`planner.PlanConfig` for every method (e.g. ``{"steps": 8}``)."""
     ours_plan: dict = field(default_factory=dict)
     """Extra overrides for ``ours`` only."""
 
 
-QUICK = DoorBenchConfig(ours_plan={"samples": 8, "select_rollout": 8})
-"""``dexforge diffuse bench door --quick`` (ours: 8 candidates, the one whose 8 executed actions the learned
-dynamics predicts to score lowest is kept; see docs/diffusion.md "Steering")."""
+QUICK = DoorBenchConfig(train={"joint_goal_cond": True}, plan={"replan": 4},
+                        ours_plan={"samples": 8, "select_rollout": 8, "cfg_weight": 3.0})
+"""``dexforge diffuse bench door --quick``: every method replans every 4 executed steps; ours samples the
+goal-conditioned joint model with CFG ω = 3 on (goal − hinge) plus the contact guidance, draws 8 candidates
+and keeps the one whose 8 first actions the learned dynamics predicts to score lowest (docs/diffusion.md)."""
 PAPER = replace(QUICK, methods=tuple(MODEL_OF), tries=3, steps=6000, max_minutes=40.0)
 """``dexforge diffuse bench door`` (the paper's protocol: every method, 10 seeds x 3 tries)."""
 
@@ -140,7 +144,7 @@ def run_door_bench(cfg: DoorBenchConfig, out: str | Path, log=print) -> dict:
     demo_key = {"episodes": cfg.episodes, "variety": cfg.variety, "demo_seed": cfg.demo_seed,
                 "dyn_noise_episodes": cfg.dyn_noise_episodes}
     train_key = {**demo_key, "steps": cfg.steps, "dyn_steps": cfg.dyn_steps, "max_minutes": cfg.max_minutes,
-                 "dim": cfg.dim, "horizon": cfg.horizon}
+                 "dim": cfg.dim, "horizon": cfg.horizon, **({"train": cfg.train} if cfg.train else {})}
     if not (demo_dir / "demos.npz").exists() or _stage_key(demo_dir) != demo_key:
         ts = time.time()
         log(f"demos: {cfg.episodes} scripted attempts (variety {cfg.variety})")
@@ -162,8 +166,8 @@ def run_door_bench(cfg: DoorBenchConfig, out: str | Path, log=print) -> dict:
             bundle = None
     if bundle is None:
         ts = time.time()
-        tc = TrainConfig(steps=cfg.steps, dyn_steps=cfg.dyn_steps, dim=cfg.dim, methods=kinds, horizon=cfg.horizon,
-                         max_seconds=60.0 * cfg.max_minutes)
+        tc = TrainConfig(**{"steps": cfg.steps, "dyn_steps": cfg.dyn_steps, "dim": cfg.dim, "methods": kinds,
+                            "horizon": cfg.horizon, "max_seconds": 60.0 * cfg.max_minutes, **cfg.train})
         extra = demo_dir / "dyn_extra.npz"
         bundle = train_all(ds, tc, out=run_dir, log=log,
                            dyn_data=TrajectoryDataset.load(extra) if cfg.dyn_noise_episodes > 0 else None)

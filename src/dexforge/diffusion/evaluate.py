@@ -33,7 +33,7 @@ def run_episode(planner: Planner, task, env, seed: int) -> dict:
     t0 = time.perf_counter()
     while steps < task.episode_steps:
         acts, pred = planner.plan(s, task, generator=gen, goal=goal)
-        n = min(task.replan, planner.H - 1, task.episode_steps - steps)
+        n = min(planner.cfg.replan or task.replan, planner.H - 1, task.episode_steps - steps)
         for k in range(n):
             a = acts[k] if acts is not None else planner.inverse_action(s, pred[k + 1])
             obs, _, term, trunc, info = env.step(a)

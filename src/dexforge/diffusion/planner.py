@@ -21,7 +21,7 @@ from dexforge.diffusion.guidance import (
     rollout_energy,
 )
 from dexforge.diffusion.model import DynamicsModel, InverseDynamics, TemporalUnet
-from dexforge.diffusion.train import Normalizer, model_shapes
+from dexforge.diffusion.train import Normalizer, contact_features, model_shapes
 from dexforge.errors import ConfigError
 
 METHODS = ("ours", "diffuser-inpaint", "diffuser-guided", "decision-diffuser", "diffusion-policy")
@@ -57,6 +57,8 @@ class PlanConfig:
     guide_until: float = 1.0
     """Fraction of the denoising steps, from the noisiest, that get the guidance update (1: all; 0.5: the
     first half only, so the last steps let the net make states and actions consistent again)."""
+    replan: int = 0
+    """Executed actions per plan in receding-horizon episodes (0: the task's ``replan``, 8 for the door)."""
     select_rollout: int = 0
     """Ours: when > 0, pick the candidate whose first ``select_rollout`` actions, rolled through the learned
     dynamics from s_0, score the lowest energy (what executing them is predicted to do), instead of the
@@ -132,7 +134,11 @@ class Planner:
             raise ConfigError(f"the run has no '{kind}' model needed by method '{method}'; retrain with it", path="RUN")
         dim, mults = tc["dim"], tuple(tc["mults"])
         self.gd = int(bundle.get("goal_dim", 1))  # goal-difference length the state/action nets were trained with
-        shapes = model_shapes(kind, sd, ad, self.gd, bool(tc.get("joint_state_cond", True)))
+        self.contact_stats = bundle.get("contact_stats") if tc.get("cond_contact", False) else None
+        self.joint_state_cond = bool(tc.get("joint_state_cond", True))
+        n_extra = len(self.contact_stats["idx"]) if self.contact_stats else 0
+        self.joint_goal_cond = kind == "joint" and self.joint_state_cond and bool(tc.get("joint_goal_cond", False))
+        shapes = model_shapes(kind, sd, ad, self.gd, self.joint_state_cond, n_extra, self.joint_goal_cond)
         self.net = TemporalUnet(shapes[0], dim, mults, cond_dim=shapes[1])
         self.net.load_state_dict(bundle["models"][kind])
         self.net.eval().requires_grad_(False)
@@ -235,13 +241,15 @@ class Planner:
         efn = self.energy_fn()
         B = cfg.samples if efn is not None else 1
         D = {"joint": self.ad + self.sd, "state": self.sd, "action": self.ad}[self.kind]
-        use_goal = self.method in ("decision-diffuser", "diffusion-policy")
-        if self.kind == "joint":
-            cond = s0n[None].expand(B, -1)  # [B, S]
-        else:  # [B, S+gd+1]: s_0, goal difference, keep flag (0 = unconditional)
+        use_goal = self.method in ("decision-diffuser", "diffusion-policy") or self.joint_goal_cond
+        ext = contact_features(self.contact_stats, torch.as_tensor(state, dtype=torch.float32))[None]  # [1, k]
+        if self.kind == "joint" and not self.joint_goal_cond:  # [B, S+k]: s_0, contact placement (or None)
+            cond = torch.cat([s0n[None], ext], -1).expand(B, -1) if self.joint_state_cond else None
+        else:  # [B, S+k+gd+1]: s_0, contact placement, goal difference, keep flag (0 = unconditional)
             keep = torch.ones(1, 1) if use_goal else torch.zeros(1, 1)
-            cond = torch.cat([s0n[None], gdiff * keep, keep], -1).expand(B, -1)
-        cond_u = torch.cat([s0n[None], torch.zeros(1, self.gd + 1)], -1).expand(B, -1) if self.kind != "joint" else None
+            cond = torch.cat([s0n[None], ext, gdiff * keep, keep], -1).expand(B, -1)
+        cond_u = (torch.cat([s0n[None], ext, torch.zeros(1, self.gd + 1)], -1).expand(B, -1)
+                  if self.kind != "joint" or self.joint_goal_cond else None)
         if self._sched is None:
             self._sched = make_scheduler(cfg.scheduler, self.n_train, cfg.steps)
         sched = self._sched

@@ -105,7 +105,12 @@ def denoiser_gain(planner, states: np.ndarray, actions: np.ndarray, ts=(1, 5, 10
     x0 = torch.cat([an, sn], -1)  # [M, H, A+S]
     M, H, D = x0.shape
     ad = planner.ad
-    cond = sn[:, 0]  # [M, S]
+    from dexforge.diffusion.train import contact_features
+
+    ext = contact_features(planner.contact_stats, torch.as_tensor(states[:, 0], dtype=torch.float32))  # [M, k]
+    cond = torch.cat([sn[:, 0], ext], -1) if planner.joint_state_cond else None  # [M, S+k]
+    if getattr(planner, "joint_goal_cond", False):  # goal part dropped (the unconditional branch)
+        cond = torch.cat([cond, torch.zeros(M, planner.gd + 1)], -1)
     mask = {"actions": torch.zeros(1, H, D), "states": torch.zeros(1, H, D)}
     mask["actions"][..., :ad] = 1.0
     mask["states"][:, 1:, ad:] = 1.0

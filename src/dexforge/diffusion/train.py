@@ -42,6 +42,10 @@ class TrainConfig:
     """AdamW peak learning rate (diffusion models), after a linear warmup."""
     warmup: int = 200
     """Linear learning-rate warmup steps."""
+    lr_final: float = 0.05
+    """Learning rate at the last step as a fraction of ``lr``: after the warmup it follows a cosine from 1 to
+    ``lr_final`` over ``steps`` (1: constant, the earlier sessions' schedule). A wall-clock cap
+    (``max_seconds``) that stops training early leaves the cosine unfinished."""
     weight_decay: float = 1e-4
     """AdamW weight decay."""
     ema: float = 0.995
@@ -53,6 +57,16 @@ class TrainConfig:
     joint_state_cond: bool = True
     """Joint model: condition the denoiser on s_0 (added to the step embedding) besides inpainting it.
     False: s_0 reaches the net only through the inpainted first state of x_t (Diffuser / DexHandDiff)."""
+    cond_contact: bool = True
+    """Every net also gets the contact point's placement as a condition: its offset from the mean over the
+    demos' initial states, in units of its spread there, clipped to ±4 (door: the handle's xyz, whose
+    placement spread is only 0.16–0.39 σ of the state normalizer, so the nets barely saw where the handle
+    is; envs without a contact point (pen, block): nothing). See :func:`contact_features`."""
+    joint_goal_cond: bool = False
+    """Joint model (with ``joint_state_cond``): also condition on (goal difference, keep flag) with the same
+    classifier-free dropout as the state/action nets, so the labelled partial openings teach it where to
+    stop; the planner then samples it with CFG on the goal (``PlanConfig.cfg_weight``) besides the guidance.
+    Off: the paper's joint model, steered by guidance alone."""
     cond_dropout: float = 0.25
     """Probability of dropping the goal part of the condition (classifier-free training)."""
     methods: tuple[str, ...] = ("joint", "state", "action")
@@ -99,12 +113,45 @@ def _scheduler(n: int):
     return diffusers.DDPMScheduler(num_train_timesteps=n, beta_schedule="squaredcos_cap_v2", clip_sample=False)
 
 
-def model_shapes(kind: str, sd: int, ad: int, gd: int = 1, joint_cond: bool = True) -> tuple[int, int]:
+def model_shapes(kind: str, sd: int, ad: int, gd: int = 1, joint_cond: bool = True, extra: int = 0,
+                 joint_goal: bool = False) -> tuple[int, int]:
     """(transition dim, condition dim) of a diffusion model kind. Every model is conditioned on the
-    normalized current state s_0 (the joint model only with ``joint_cond``); state/action models also get
-    (goal difference [gd], keep flag) for CFG."""
-    return {"joint": (ad + sd, sd if joint_cond else 0), "state": (sd, sd + gd + 1),
-            "action": (ad, sd + gd + 1)}[kind]
+    normalized current state s_0 and ``extra`` contact-placement features (the joint model only with
+    ``joint_cond``: without it the joint net has no condition; with ``joint_goal`` it also gets the goal part) (:func:`contact_features`); state/action models also get (goal difference [gd], keep flag) for CFG."""
+    return {"joint": (ad + sd, sd + extra + (gd + 1 if joint_goal else 0) if joint_cond else 0), "state": (sd, sd + extra + gd + 1),
+            "action": (ad, sd + extra + gd + 1)}[kind]
+
+
+def lr_factor(k: int, cfg: TrainConfig) -> float:
+    """Learning-rate multiplier at step ``k``: linear warmup, then a cosine from 1 to ``cfg.lr_final``."""
+    import math
+
+    if k < cfg.warmup:
+        return (k + 1) / max(1, cfg.warmup)
+    frac = min(1.0, (k - cfg.warmup) / max(1, cfg.steps - cfg.warmup))
+    return cfg.lr_final + (1.0 - cfg.lr_final) * 0.5 * (1.0 + math.cos(math.pi * frac))
+
+
+def fit_contact_features(env: str, states0: np.ndarray) -> dict | None:
+    """Placement statistics of the contact point over initial states [N, S] (env units): ``{"idx", "mean",
+    "std"}``, or None for envs without a contact point."""
+    from dexforge.diffusion.envs import LAYOUTS
+
+    c = LAYOUTS[env].contact
+    if c is None:
+        return None
+    idx = list(range(c[0], c[1]))
+    x = np.asarray(states0, dtype=np.float64)[:, idx]
+    return {"idx": idx, "mean": x.mean(0).astype(np.float32), "std": np.maximum(x.std(0), 1e-3).astype(np.float32)}
+
+
+def contact_features(stats: dict | None, states: torch.Tensor) -> torch.Tensor:
+    """Contact-placement condition features of env-unit states [..., S] -> [..., k] (k = 0 without stats):
+    (contact − mean) / std, clipped to ±4."""
+    if not stats:
+        return states[..., :0]
+    x = states[..., stats["idx"]]
+    return ((x - torch.as_tensor(stats["mean"])) / torch.as_tensor(stats["std"])).clamp(-4.0, 4.0)
 
 
 def _save(bundle: dict, out: str | Path) -> None:
@@ -172,6 +219,8 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
     G = torch.as_tensor(gdiff)  # [M, K]
     M, sd, ad = Sn.shape[0], ds.state_dim, ds.action_dim
     stats: dict = {"windows": int(M)}
+    cstats = fit_contact_features(ds.env, ds.states[:, 0]) if cfg.cond_contact else None
+    Ew = contact_features(cstats, torch.as_tensor(S_w[:, 0], dtype=torch.float32))  # [M, k]
     dyn, inv, stats["dyn_loss"], stats["inv_loss"] = _train_dynamics(ds, snorm, anorm, cfg, rng, log, t0, dyn_data)
     stats["dyn_extra_transitions"] = int(dyn_data.lengths.sum()) if dyn_data is not None else 0
 
@@ -181,7 +230,7 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
               "srange": {"lo": flat.min(0).values.numpy(), "hi": flat.max(0).values.numpy()},
               "arange": {"lo": aflat.min(0).values.numpy(), "hi": aflat.max(0).values.numpy()},
               "state_dim": sd, "action_dim": ad, "dyn": dyn.state_dict(), "inv": inv.state_dict(), "models": {},
-              "stats": stats, "goal_dim": int(G.shape[1])}
+              "stats": stats, "goal_dim": int(G.shape[1]), "contact_stats": cstats}
     if out is not None:
         _save(bundle, out)
 
@@ -191,11 +240,11 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
     for kind in cfg.methods:
         if kind not in ("joint", "state", "action"):
             raise ValueError(f"unknown model kind {kind}")
-        D, C = model_shapes(kind, sd, ad, int(G.shape[1]), cfg.joint_state_cond)
+        D, C = model_shapes(kind, sd, ad, int(G.shape[1]), cfg.joint_state_cond, int(Ew.shape[1]), cfg.joint_goal_cond)
         net = TemporalUnet(D, cfg.dim, cfg.mults, cond_dim=C)
         ema = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema)) if cfg.ema > 0 else None
         opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-        sch = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: min(1.0, (k + 1) / max(1, cfg.warmup)))
+        sch = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: lr_factor(k, cfg))
         known = torch.zeros(1, H, D, dtype=torch.bool)  # entries given at sampling time (s_0)
         if kind != "action":
             known[:, 0, D - sd :] = True
@@ -213,11 +262,11 @@ def train_all(ds: TrajectoryDataset, cfg: TrainConfig, out: str | Path | None = 
                 x0 = torch.cat([An[b], Sn[b]], -1)  # [B, H, A+S]
             else:
                 x0 = Sn[b] if kind == "state" else An[b]
-            if kind == "joint":
-                cond = s0
+            if kind == "joint" and not (cfg.joint_state_cond and cfg.joint_goal_cond):
+                cond = torch.cat([s0, Ew[b]], -1) if cfg.joint_state_cond else None  # [B, S+k]
             else:
                 keep = torch.as_tensor(rng.random(cfg.batch) >= cfg.cond_dropout, dtype=torch.float32)[:, None]
-                cond = torch.cat([s0, G[b] * keep, keep], -1)  # [B, S+2]
+                cond = torch.cat([s0, Ew[b], G[b] * keep, keep], -1)  # [B, S+k+gd+1]
             t = torch.as_tensor(rng.integers(0, cfg.diffusion_steps, cfg.batch))
             noise = torch.randn_like(x0)
             ab = acp[t][:, None, None]
