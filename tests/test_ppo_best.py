@@ -43,6 +43,16 @@ def test_window_picks_the_earliest_iterate_of_each_new_high(tmp_path):
         s = c.summary()
         assert s["use_best"] is use and s["env_steps"] == 500.0, s
     assert c.summary()["final_success_rate"] == 0.75
+    # the most recent episodes are counted back until 8 have finished (long failing episodes end rarely)
+    c = BestIterate(True, 2, 0.2, tmp_path / "best.pt", rows)
+    for k in range(3):
+        c.update(_row(800 + 100 * k, 3, 0.0), None)
+    assert c.final_rate() == 0.0 and c.summary()["use_best"] is True  # 3 iterations: 9 episodes, none a success
+    few = BestIterate(True, 2, 0.2, tmp_path / "best.pt", [_row(100, 10, 1.0), _row(200, 1, 0.0)])
+    assert few.final_rate() == pytest.approx(10 / 11)
+    # before every world has run a whole episode only quick successes have ended: those iterations do not count
+    late = BestIterate(True, 2, 0.2, tmp_path / "best.pt", [_row(100, 10, 1.0)] + rows[2:], start_env_steps=250)
+    assert late.summary()["env_steps"] == 500.0 and late.rows[0] == (5.0, 10.0)
     # a run that never succeeded has nothing to roll back to
     zero = BestIterate(True, 2, 0.2, tmp_path / "z", [_row(100, 10, 0.0), _row(200, 10, 0.0)])
     assert zero.summary()["use_best"] is False

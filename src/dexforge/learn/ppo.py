@@ -250,7 +250,8 @@ def train(task: VecTask, cfg: PPOConfig | None, out_dir: str | Path, *, total_en
         best_path = out / f"best_{checkpoint_name}"
         if start == 0:
             best_path.unlink(missing_ok=True)  # a fresh run: no stale best iterate from an earlier one
-        best = BestIterate(cfg.keep_best, cfg.best_window, cfg.rollback_drop, best_path, history)
+        best = BestIterate(cfg.keep_best, cfg.best_window, cfg.rollback_drop, best_path, history,
+                           start_env_steps=task.num_envs * task.max_episode_length)
         meta = {"num_obs": task.num_obs, "num_actions": task.num_actions, "ppo": cfg.to_dict()}
         per_iter = cfg.n_steps * task.num_envs
         writer = _writer(out / "tb")
