@@ -72,11 +72,13 @@ def test_grasp_synergy_and_arc_open_the_cabinet_door():
                                 "quat": [0.9428702722538304, 0.0, 0.0, -0.33316009619999165]}])
     sim = BatchSim.from_scene(cfg, 1, nthread=1)
     tgt = {"object": "cabinet", "handle": "door_hinge", "approach": "front"}
-    P.FINGERS_TO_HINGE, old = -1.0, P.FINGERS_TO_HINGE
+    from dexforge.control import grasp_pose as G  # the module that reads FINGERS_TO_HINGE
+
+    G.FINGERS_TO_HINGE, old = -1.0, G.FINGERS_TO_HINGE
     try:
         pre, grasp = P.grasp_pose(sim, 0, tgt, standoff=0.08), P.grasp_pose(sim, 0, tgt)
     finally:
-        P.FINGERS_TO_HINGE = old
+        G.FINGERS_TO_HINGE = old
     sim.set_control_mode("arm")
     execute_plan(sim, plan_to_pose(sim.scene, sim.world_data(0), *pre, ik_config=IKConfig(seed=4)))
     res = execute_plan(sim, plan_to_pose(sim.scene, sim.world_data(0), *grasp, ignore_objects=["cabinet"]))
