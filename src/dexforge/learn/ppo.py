@@ -302,8 +302,9 @@ def train(task: VecTask, cfg: PPOConfig | None, out_dir: str | Path, *, total_en
         if writer is not None:
             writer.close()
         _save(out / checkpoint_name, alg, env, done, it, meta)
-        _write_summary(out, task, cfg, seed, done, seconds_before + seconds, history, best.summary())
-        return TrainResult(done, done - start, seconds, history, best.summary())
+        chosen = best.summary()
+        _write_summary(out, task, cfg, seed, done, seconds_before + seconds, history, chosen)
+        return TrainResult(done, done - start, seconds, history, chosen)
     finally:
         torch.set_num_threads(old_threads)
 

@@ -36,8 +36,9 @@ class StageTrainResult:
     history: list[dict[str, float]]
     """Per PPO iteration: ``reward/<term>`` means, ``rollout/success_rate``, ``timesteps``."""
     best: dict[str, float] | None = None
-    """The iterate the stage policy uses (``PPOConfig.keep_best``): env steps, windowed training success; None:
-    the last (no window with 8 finished episodes)."""
+    """``PPOConfig.keep_best``'s summary: the best iterate (env steps, windowed training success), the final
+    success and ``use_best`` (the stage policy is that iterate; otherwise the last); None: no window with 8
+    finished episodes."""
 
 
 def train_stage(stage: StageEnv, stage_dir: str | Path, *, timesteps: int, cfg: PPOConfig | None = None,

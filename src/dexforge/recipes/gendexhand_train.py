@@ -63,16 +63,8 @@ def train_stages(runner: TaskRunner) -> dict[str, Any]:
         env = runner.stage_env(k, pool, fns)
         row: dict[str, Any] = {"stage": rs.name, "action": rs.facts.action, "method": rs.method,
                                "control_mode": rs.control_mode, "action_type": runner.sim.control.action_type}
-        train_steps, extra_steps = 0, 0
-        m = max(opts.pool_episodes, 1)
-        pool_in = runner._reset_pool(m) if pool is None else pool[np.arange(m) % len(pool)]
+        train_steps = 0
         if rs.method == "RL":
-            if opts.prior != "none":
-                runner.log(f"{tag}: prior alone (zero residual) on {m} start worlds")
-                base = rollout_stage(runner.stage_env(k, pool_in, fns), pool_in, policy=zero_policy(env.action_dim))
-                extra_steps += base.env_steps
-                row["prior_success_rate"] = round(base.success_rate, 4)
-                env = runner.stage_env(k, pool, fns)  # the training env (the rollout above reset the shared sim)
             runner.log(f"{tag}: PPO for {steps_per_stage} env steps on {runner.sim.num_envs} worlds "
                        f"(prior: {opts.prior})")
             res = train_stage(env, sdir, timesteps=steps_per_stage, cfg=opts.ppo, resume=opts.resume,
@@ -85,8 +77,17 @@ def train_stages(runner: TaskRunner) -> dict[str, Any]:
                 runner.log(f"{tag}: training success fell from {res.best['success_rate']:.2f} to "
                            f"{res.best['final_success_rate']}: the policy is the iterate at "
                            f"{row['policy_env_steps']} env steps")
+        m = max(opts.pool_episodes, 1)
+        pool_in = runner._reset_pool(m) if pool is None else pool[np.arange(m) % len(pool)]
         env = runner.stage_env(k, pool_in, fns)
+        extra_steps = 0
         if rs.method == "RL":
+            if opts.prior != "none":
+                runner.log(f"{tag}: prior alone (zero residual) on {m} start worlds")
+                base = rollout_stage(env, pool_in, policy=zero_policy(env.action_dim))
+                extra_steps += base.env_steps
+                row["prior_success_rate"] = round(base.success_rate, 4)
+                env = runner.stage_env(k, pool_in, fns)
             runner.log(f"{tag}: trained policy on the same {m} start worlds")
             ro = rollout_stage(env, pool_in, policy=StagePolicy(sdir))
         else:
