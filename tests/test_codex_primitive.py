@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from dexforge.recipes.codex_primitive import grasp_clearance, palm_offset
+from dexforge.recipes.codex_clearance import grasp_clearance, palm_offset
 from dexforge.recipes.codex_tasks import TASKS, scene_dict
 from dexforge.scene.builder import build_scene
 from dexforge.scene.io import parse_scene_dict

@@ -158,7 +158,7 @@ def prepare(client, instruction: str, out: Path, cfg: CodexConfig, renderer_fact
             or any(x.get("overrides", {}) != overrides for x in grasps)):
         from dexforge.grasp import GraspConfig
         from dexforge.grasp.functional import synthesize
-        from dexforge.recipes.codex_primitive import grasp_clearance
+        from dexforge.recipes.codex_clearance import grasp_clearance
 
         t0 = time.perf_counter()
         gs = synthesize(task.tool, np.asarray(g["p_act_obj"]), np.asarray(g["d_act_obj"]),

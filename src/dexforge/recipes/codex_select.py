@@ -1,5 +1,5 @@
 """Grasp-candidate selection in the task scene: the synthesizer sees only the hand and the tool, so a
-candidate is (1) checked for arm reach and table clearance (``codex_primitive.grasp_clearance``) and
+candidate is (1) checked for arm reach and table clearance (``codex_clearance.grasp_clearance``) and
 (2) screened by one execution of the grasp-move-actuate primitive with the tool at its nominal pose (the
 evaluation worlds are randomized placements around it, never the nominal one). Candidates are ranked by
 the screening score; the first ``candidates`` become the initial candidates that PPO starts from.
