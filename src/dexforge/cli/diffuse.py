@@ -135,7 +135,7 @@ def register(app: typer.Typer) -> None:
                   episodes: int = typer.Option(0, help="override the demonstrator attempts"),
                   steps: int = typer.Option(0, help="override the gradient steps per diffusion model"),
                   max_minutes: float = typer.Option(-1.0, help="override the training wall-clock cap"),
-                  dim: int = typer.Option(0, help="override the U-Net width (32: 208 k params, 128: ~3.9 M)"),
+                  dim: int = typer.Option(0, help="override the U-Net width (joint net: 32: 208 k params, 144: 3.89 M)"),
                   variety: bool = typer.Option(True, help="perturbed demos kept with labels (--no-variety: 90° only)"),
                   max_steps: int = typer.Option(0, help="cap the episode length (0: 200; smoke tests only)"),
                   horizon: int = typer.Option(0, help="override the planning horizon H (0: 16)"),

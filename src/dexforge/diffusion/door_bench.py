@@ -30,6 +30,14 @@ PAPER_TABLE2 = {  # success % per goal (30, 50, 70, 90, 110, close) and average,
     "ours": (70.0, 56.7, 53.3, 90.0, 26.7, 58.3, 59.2),
 }
 """DexHandDiff paper, Table 2."""
+PAPER_TABLE2_STD = {  # ± over the 3 tries, per goal (30, 50, 70, 90, 110, close); 0 where the paper prints none
+    "diffuser-inpaint": (4.7, 12.5, 4.7, 9.4, 8.2, 0.0),
+    "diffuser-guided": (8.2, 17.0, 4.7, 18.7, 9.4, 8.2),
+    "decision-diffuser": (0.0, 4.7, 4.7, 0.0, 8.2, 0.0),
+    "diffusion-policy": (4.7, 4.7, 12.5, 0.0, 4.7, 0.0),
+    "ours": (8.2, 4.7, 8.2, 8.2, 14.1, 13.4),
+}
+"""DexHandDiff paper, Table 2: the ± of each cell."""
 
 
 @dataclass
@@ -51,7 +59,7 @@ class DoorBenchConfig:
     max_minutes: float = 11.0
     """Wall-clock cap for the diffusion models together (the reached step count is in the result)."""
     dim: int = 32
-    """U-Net base width (32: 208 k parameters joint; 128: ~3.9 M)."""
+    """U-Net base width (joint net: 32: 208 k parameters; 128: 3.08 M; 144: 3.89 M, the paper's size is 3.96 M)."""
     methods: tuple[str, ...] = ("ours", "diffuser-guided")
     """Methods to evaluate."""
     tasks: tuple[str, ...] = DOOR_TASKS
@@ -77,8 +85,10 @@ QUICK = DoorBenchConfig(train={"joint_goal_cond": True}, plan={"replan": 4},
 """``dexforge diffuse bench door --quick``: every method replans every 4 executed steps; ours samples the
 goal-conditioned joint model with CFG ω = 3 on (goal − hinge) plus the contact guidance, draws 8 candidates
 and keeps the one whose 8 first actions the learned dynamics predicts to score lowest (docs/diffusion.md)."""
-PAPER = replace(QUICK, methods=tuple(MODEL_OF), tries=3, steps=6000, max_minutes=40.0)
-"""``dexforge diffuse bench door`` (the paper's protocol: every method, 10 seeds x 3 tries)."""
+PAPER = replace(QUICK, methods=tuple(MODEL_OF), tries=3)
+"""``dexforge diffuse bench door`` (the paper's protocol: every method, 10 seeds x 3 tries). Trains exactly as
+QUICK (3000 steps: 6000 measured no better, docs/diffusion.md), so both tables evaluate the same models and a
+paper run in a quick run's directory reuses its demos and joint/state models, training only the action model."""
 
 
 def summarize(cells: list[dict], methods, tasks) -> dict:
@@ -162,18 +172,26 @@ def run_door_bench(cfg: DoorBenchConfig, out: str | Path, log=print) -> dict:
     bundle = None
     if (run_dir / "model.pt").exists() and _stage_key(run_dir) == train_key:
         bundle = torch.load(run_dir / "model.pt", weights_only=False)
-        if not all(k in bundle["models"] for k in kinds):
-            bundle = None
-    if bundle is None:
+    missing = tuple(k for k in kinds if bundle is None or k not in bundle["models"])
+    if missing:  # train only the models this run lacks; trained ones (same key) are kept as they are
         ts = time.time()
-        tc = TrainConfig(**{"steps": cfg.steps, "dyn_steps": cfg.dyn_steps, "dim": cfg.dim, "methods": kinds,
+        tc = TrainConfig(**{"steps": cfg.steps, "dyn_steps": cfg.dyn_steps, "dim": cfg.dim, "methods": missing,
                             "horizon": cfg.horizon, "max_seconds": 60.0 * cfg.max_minutes, **cfg.train})
         extra = demo_dir / "dyn_extra.npz"
-        bundle = train_all(ds, tc, out=run_dir, log=log,
-                           dyn_data=TrajectoryDataset.load(extra) if cfg.dyn_noise_episodes > 0 else None)
+        new = train_all(ds, tc, out=run_dir if bundle is None else None, log=log,
+                        dyn_data=TrajectoryDataset.load(extra) if cfg.dyn_noise_episodes > 0 else None)
+        if bundle is None:
+            bundle = new
+        else:
+            from dexforge.diffusion.train import _save
+
+            bundle["models"].update(new["models"])
+            bundle["stats"].update({k: v for k, v in new["stats"].items() if k.split("_")[0] in missing})
+            bundle["config"]["methods"] = list(dict.fromkeys([*bundle["config"]["methods"], *missing]))
+            _save(bundle, run_dir)
         atomic_write_json(run_dir / "metrics.json", bundle["stats"])
         atomic_write_json(run_dir / "stage.json", train_key)
-        rec["stages_s"]["train"] = time.time() - ts
+        rec["stages_s"]["train"] = rec["stages_s"].get("train", 0.0) + time.time() - ts
     rec["train_stats"] = bundle["stats"]
     done = {(c["task"], c["method"]) for c in rec["cells"]}
     ts = time.time()
@@ -195,6 +213,7 @@ def run_door_bench(cfg: DoorBenchConfig, out: str | Path, log=print) -> dict:
     rec["stages_s"]["eval_this_call"] = time.time() - ts
     rec.update(summarize(rec["cells"], cfg.methods, cfg.tasks))
     rec["bars"] = bars(rec)
+    rec["paper_table2"] = {m: {"mean": PAPER_TABLE2[m], "std": PAPER_TABLE2_STD[m]} for m in cfg.methods}
     rec["loadavg_end"] = list(os.getloadavg())
     rec["wall_s_this_call"] = time.time() - t0
     rec["demo_stats"] = __import__("json").loads((demo_dir / "metrics.json").read_text())

@@ -55,7 +55,9 @@ def run_episode(planner: Planner, task, env, seed: int) -> dict:
 def evaluate(planner: Planner, task, seeds: int = 5, tries: int = 1, seed0: int = 1000,
              keep_episodes: bool = False) -> dict:
     """Success over ``seeds`` × ``tries`` episodes (the paper: 10 × 3), as the CLI's JSON record
-    (``success_std_over_tries``: std over the tries of the per-try success rate, the paper's ±)."""
+    (``success_std_over_tries``: std over the tries of the per-try success rate, the paper's ±; ``t_end``:
+    Unix time at the end, so a wall window can be matched against outside pauses; with ``keep_episodes``
+    also per-episode ``episode_success`` and ``episode_wall_s``)."""
     torch.set_num_threads(1)
     env = make_env(task.env, max_episode_steps=task.episode_steps)
     eps = [run_episode(planner, task, env, seed0 + 97 * i + j) for i in range(seeds) for j in range(tries)]
@@ -67,4 +69,6 @@ def evaluate(planner: Planner, task, seeds: int = 5, tries: int = 1, seed0: int 
             "success_std_over_tries": float(np.std(per_try)), "ghost_l2": float(np.mean(ghosts)) if ghosts else None,
             "control_hz": steps / wall, "episodes": len(eps), "steps": steps, "wall_s": wall,
             "final_goal_values": [round(e["final_goal_value"], 3) for e in eps],
-            **({"episode_success": [bool(e["success"]) for e in eps]} if keep_episodes else {})}
+            **({"episode_success": [bool(e["success"]) for e in eps],
+                "episode_wall_s": [round(e["wall_s"], 3) for e in eps]} if keep_episodes else {}),
+            "t_end": time.time()}
