@@ -81,7 +81,7 @@ def steps_curve(records: list[dict], out: str | Path, method: str = "ours", titl
     ax2.set_ylim(0, 1.15 * max(p["control_hz"] for p in pts))
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8)
+    ax.legend(h1 + h2, l1 + l2, loc="upper right", fontsize=8)
     ax.set_title(title or f"{method}: sampling steps vs success (door)", fontsize=10)
     fig.tight_layout()
     Path(out).parent.mkdir(parents=True, exist_ok=True)
